@@ -1,0 +1,33 @@
+# Two commands for a fresh machine: `make run` (set up, fly two_obstacles) and `make test` (set up, run the tests).
+VENV   ?= .venv
+PYTHON ?= python3
+PY     := $(VENV)/bin/python
+
+# Headless rendering through Mesa EGL; the rerun CLI collects no usage data when CI is set.
+export MUJOCO_GL ?= egl
+export CI ?= 1
+
+.PHONY: setup run test bench paper-table clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+run: setup
+	$(PY) -m tasks.run --task two_obstacles
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) -m bench
+
+paper-table: setup
+	$(PY) -m tasks.paper_table
+
+clean:
+	rm -rf $(VENV) *.egg-info .pytest_cache .hypothesis

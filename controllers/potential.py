@@ -1,0 +1,100 @@
+"""The parts every potential-field steering law shares (paper eqs. 3-6, Table 1).
+
+    psi_ddot = -b psi_dot - k_g (psi - psi_g)(exp(-c1 d_g) + c2) + sum_i k_o (psi - psi_oi) exp(-c3 |psi - psi_oi|) S_i
+
+The laws differ only in the obstacle strength S_i. Everything here is a pure function over numpy arrays, so it
+works on one observation or on a batch (leading dimensions broadcast).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+from uav_mj.errors import ValidationError, unknown_choice
+from uav_mj.observation import Observation, SteeringTerms
+
+
+def param(default: Any, unit: str, doc: str, choices: tuple[str, ...] = ()) -> Any:
+    """A law parameter: its default, its unit and what it means (shown by `--list`)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "choices": choices})
+
+
+@dataclass(frozen=True)
+class SteeringParams:
+    """Shared terms, Table 1 of the paper."""
+
+    b: float = param(5.5, "1/s", "damping on the turn rate")
+    k_g: float = param(2.0, "1/s^2", "strength of the goal term")
+    c1: float = param(0.4, "1/m", "decay of the goal term with goal distance")
+    c2: float = param(0.4, "1", "minimum goal attraction toward a distant goal")
+    k_o: float = param(9.0, "1/s^2", "strength of the obstacle term")
+    c3: float = param(3.0, "1/rad", "decay of the obstacle term with obstacle angle")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.metadata["choices"] and value not in f.metadata["choices"]:
+                raise unknown_choice(f"param {f.name}", value, f.metadata["choices"])
+            if isinstance(value, float) and not np.isfinite(value):
+                raise ValidationError(f"param {f.name}", value, "must be finite")
+        if self.c3 <= 0:
+            raise ValidationError("param c3", self.c3, "must be > 0 (1/rad): it divides the potential")
+
+
+# Physical domain of each observation; clipping to it keeps every finite input finite on output and never binds
+# in a real episode (rates of 1e6 rad/s do not occur).
+_MAX_RATE = 1e6
+_MAX_DISTANCE = 1e9
+
+
+def sanitize(obs: Observation) -> Observation:
+    return replace(
+        obs,
+        turn_rate=np.clip(obs.turn_rate, -_MAX_RATE, _MAX_RATE),
+        goal_distance=np.clip(obs.goal_distance, 0.0, _MAX_DISTANCE),
+        obstacle_width=np.clip(obs.obstacle_width, 0.0, np.pi),
+        obstacle_width_rate=np.clip(obs.obstacle_width_rate, -_MAX_RATE, _MAX_RATE),
+        obstacle_assumed_radius=np.clip(obs.obstacle_assumed_radius, 0.0, _MAX_DISTANCE),
+        uav_radius=np.clip(obs.uav_radius, 0.0, _MAX_DISTANCE),
+    )
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def goal_offset(obs: Observation) -> np.ndarray:
+    return wrap(obs.heading - obs.goal_bearing)
+
+
+def obstacle_offset(obs: Observation) -> np.ndarray:
+    """psi - psi_o per slot (..., slots)."""
+    return wrap(obs.heading[..., None] - obs.obstacle_bearing)
+
+
+def goal_gain(p: SteeringParams, obs: Observation) -> np.ndarray:
+    return p.k_g * (np.exp(-p.c1 * obs.goal_distance) + p.c2)
+
+
+def steering_terms(p: SteeringParams, obs: Observation, strength: np.ndarray) -> SteeringTerms:
+    """Eq. (3) with the law's obstacle strength S (..., slots); invisible slots contribute nothing."""
+    e = obstacle_offset(obs)
+    angular = p.k_o * e * np.exp(-p.c3 * np.abs(e))
+    obstacles = np.where(obs.visible, angular * strength, 0.0)
+    return SteeringTerms(damping=-p.b * obs.turn_rate, goal=-goal_gain(p, obs) * goal_offset(obs),
+                         obstacles=obstacles)
+
+
+def potential(p: SteeringParams, obs: Observation, strength: np.ndarray) -> np.ndarray:
+    """The heading potential Phi = Phi_g + sum Phi_o of eqs. (5)-(7), with c3^2 (erratum of eq. 6).
+
+    -dPhi/dpsi is the goal term plus the obstacle terms of `steering_terms` (checked by the tests).
+    """
+    eg = goal_offset(obs)
+    e = np.abs(obstacle_offset(obs))
+    phi_o = p.k_o * (p.c3 * e + 1.0) / p.c3**2 * np.exp(-p.c3 * e) * strength
+    return 0.5 * goal_gain(p, obs) * eg**2 + np.where(obs.visible, phi_o, 0.0).sum(axis=-1)

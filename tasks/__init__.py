@@ -1,0 +1,1 @@
+"""Named scenarios (a registry of data), scenario files, and the command-line tools."""

@@ -1,0 +1,21 @@
+"""Every named task, by name. A task is a `Scenario` declared as data; `--list` shows them all."""
+
+from __future__ import annotations
+
+from tasks import paper
+from uav_mj.errors import unknown_choice
+from uav_mj.scenario import Scenario
+
+TASKS: dict[str, Scenario] = {s.name: s for s in paper.SCENARIOS}
+
+DESCRIPTIONS: dict[str, str] = {
+    "single_obstacle": "paper scenario 1: one r = 20 m cylinder at (500, 0.5)",
+    "two_obstacles": "paper scenario 2: r = 20 m at (400, 20) and r = 10 m at (600, -55)",
+    "size_error": "paper scenario 3: r = 20 m at (500, 0.5), size prior 5 m",
+}
+
+
+def get_task(name: str) -> Scenario:
+    if name not in TASKS:
+        raise unknown_choice("--task", name, TASKS)
+    return TASKS[name]

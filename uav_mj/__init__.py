@@ -1,0 +1,1 @@
+"""uav-mj: a MuJoCo evaluation harness for vision-based UAV collision avoidance."""

@@ -1,0 +1,32 @@
+"""Small planar geometry shared by the sensor, the task's collision check and the metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Distance from each centre (N, 2) to the segment a-b (2,): exact for the straight chord flown in one step."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.zeros(len(centres)) if denom == 0.0 else np.clip((centres - a) @ ab / denom, 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    return np.hypot(*(centres - closest).T)
+
+
+def path_min_distance(xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Minimum distance from each centre (N, 2) to a polyline xy (T, 2), segment by segment (exact on chords)."""
+    if len(xy) == 1:
+        return np.hypot(*(centres - xy[0]).T)
+    a, ab = xy[:-1], np.diff(xy, axis=0)                        # (T-1, 2)
+    denom = np.einsum("ij,ij->i", ab, ab)                       # (T-1,)
+    rel = centres[None, :, :] - a[:, None, :]                   # (T-1, N, 2)
+    t = np.einsum("tnk,tk->tn", rel, ab) / np.where(denom > 0, denom, 1.0)[:, None]
+    t = np.clip(np.where(denom[:, None] > 0, t, 0.0), 0.0, 1.0)
+    gap = rel - t[..., None] * ab[:, None, :]
+    return np.hypot(gap[..., 0], gap[..., 1]).min(axis=0)

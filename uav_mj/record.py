@@ -1,0 +1,89 @@
+"""The episode record: every control step's state, sensor truth and estimate, and command, as numpy arrays.
+
+Row k is the state at time t_k together with the command computed from the observation at t_k (applied over
+[t_k, t_k+1]); the last row's command is NaN (no step followed). Metrics and recordings read only this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_mj.scenario import Scenario
+
+_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "damping_term", "goal_term")
+_PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
+                 "true_distance", "true_bearing", "true_width", "true_width_rate")
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    scenario: Scenario
+    outcome: str
+    error: str | None            # the physics error message when outcome is physics_error
+    time: np.ndarray             # (T,) s
+    xy: np.ndarray               # (T, 2) m
+    heading: np.ndarray          # (T,) rad (wrapped)
+    turn_rate: np.ndarray        # (T,) rad/s
+    commanded: np.ndarray        # (T,) rad/s^2
+    applied: np.ndarray          # (T,) rad/s^2, after the actuator limit
+    damping_term: np.ndarray     # (T,) rad/s^2 (NaN when the agent is not a potential-field law)
+    goal_term: np.ndarray        # (T,) rad/s^2
+    obstacle_terms: np.ndarray   # (T, N) rad/s^2
+    visible: np.ndarray          # (T, N) bool
+    bearing: np.ndarray          # (T, N) rad, measured
+    width: np.ndarray            # (T, N) rad, measured
+    width_rate: np.ndarray       # (T, N) rad/s, estimated
+    true_distance: np.ndarray    # (T, N) m
+    true_bearing: np.ndarray     # (T, N) rad
+    true_width: np.ndarray       # (T, N) rad
+    true_width_rate: np.ndarray  # (T, N) rad/s
+
+    @property
+    def obstacle_names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.scenario.obstacles)
+
+
+class RecordBuilder:
+    """Preallocated arrays filled one row per control step by the episode loop."""
+
+    def __init__(self, scenario: Scenario, capacity: int) -> None:
+        n = len(scenario.obstacles)
+        self.scenario = scenario
+        self.rows = 0
+        self.arrays: dict[str, np.ndarray] = {k: np.full(capacity, np.nan) for k in _PER_STEP}
+        self.arrays.update({k: np.full((capacity, n), np.nan) for k in _PER_OBSTACLE})
+        self.arrays["xy"] = np.full((capacity, 2), np.nan)
+
+    def add_state(self, task, physics) -> None:
+        k, a, r = self.rows, self.arrays, task.reading
+        a["time"][k] = physics.data.time
+        a["xy"][k] = task.position
+        a["heading"][k] = task.observation.heading
+        a["turn_rate"][k] = task.observation.turn_rate
+        a["visible"][k] = r.visible
+        a["bearing"][k] = r.bearing
+        a["width"][k] = r.width
+        a["width_rate"][k] = task.width_rate
+        a["true_distance"][k] = r.true_distance
+        a["true_bearing"][k] = r.true_bearing
+        a["true_width"][k] = r.true_width
+        a["true_width_rate"][k] = r.true_width_rate
+        self.rows += 1
+
+    def add_command(self, task) -> None:
+        """The command applied from the latest state row on."""
+        k, a = self.rows - 1, self.arrays
+        a["commanded"][k] = task.commanded
+        a["applied"][k] = task.applied
+        if task.terms is not None:
+            n = len(task.world.obstacle_names)
+            a["damping_term"][k] = task.terms.damping
+            a["goal_term"][k] = task.terms.goal
+            a["obstacle_terms"][k] = task.terms.obstacles[..., :n]
+
+    def finish(self, outcome: str, error: str | None = None) -> EpisodeRecord:
+        cut = {k: v[: self.rows].copy() for k, v in self.arrays.items()}
+        cut["visible"] = cut["visible"] > 0.5
+        return EpisodeRecord(scenario=self.scenario, outcome=outcome, error=error, **cut)

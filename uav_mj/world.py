@@ -1,0 +1,81 @@
+"""Build the MuJoCo world for a scenario: `models/uav.xml` plus the scenario's cylinders (via MjSpec).
+
+This is the one place in Python that knows MJCF names; everything else uses the ids resolved here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco.wrapper import MjModel as DmMjModel
+
+from uav_mj.scenario import Scenario
+
+MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
+
+UAV_BODY = "uav"
+JOINTS = ("x", "y", "yaw")
+AIRSPEED, SIDESLIP, YAW = "airspeed", "sideslip", "yaw_accel"
+OBSTACLE_HEIGHT_M = 200.0  # cylinders stand on z = 0; the UAV flies at its body's z (50 m)
+OBSTACLE_RGBA = (0.85, 0.25, 0.2, 1.0)
+
+
+def obstacle_geom_name(name: str) -> str:
+    return f"obstacle/{name}"  # prefixed so an obstacle can never clash with the vehicle's geoms
+
+
+@dataclass(frozen=True)
+class World:
+    """A compiled model and everything the episode needs to index it."""
+
+    model: mujoco.MjModel
+    qpos_adr: np.ndarray        # (3,) qpos addresses of x, y, yaw
+    dof_adr: np.ndarray         # (3,) qvel addresses of x, y, yaw
+    actuator_airspeed: int
+    actuator_sideslip: int
+    actuator_yaw: int
+    obstacle_geoms: np.ndarray  # (N,) geom ids, scenario order
+    obstacle_xy: np.ndarray     # (N, 2) m
+    obstacle_radius: np.ndarray  # (N,) m, true
+    obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
+    obstacle_names: tuple[str, ...]
+
+    def physics(self) -> dm_mujoco.Physics:
+        """A fresh dm_control Physics on this model (each environment owns one)."""
+        return dm_mujoco.Physics.from_model(DmMjModel(self.model))
+
+
+def build(scenario: Scenario) -> World:
+    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    spec.option.timestep = scenario.sim.timestep_s
+    for o in scenario.obstacles:
+        spec.worldbody.add_geom(
+            name=obstacle_geom_name(o.name), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[o.radius, OBSTACLE_HEIGHT_M / 2, 0.0],
+            pos=[o.position[0], o.position[1], OBSTACLE_HEIGHT_M / 2],
+            rgba=OBSTACLE_RGBA, contype=0, conaffinity=0)
+    limit = scenario.actuator.max_yaw_accel
+    yaw = spec.actuator(YAW)
+    yaw.ctrlrange = [-limit, limit]
+    model = spec.compile()
+
+    uav = model.body(UAV_BODY).id
+    # The yaw actuator's gain must equal the yaw inertia, so that ctrl is psi_ddot exactly (eq. 4).
+    model.actuator(YAW).gainprm[0] = model.body_inertia[uav, 2] + model.dof_armature[model.joint("yaw").dofadr[0]]
+    return World(
+        model=model,
+        qpos_adr=np.array([model.joint(j).qposadr[0] for j in JOINTS]),
+        dof_adr=np.array([model.joint(j).dofadr[0] for j in JOINTS]),
+        actuator_airspeed=model.actuator(AIRSPEED).id,
+        actuator_sideslip=model.actuator(SIDESLIP).id,
+        actuator_yaw=model.actuator(YAW).id,
+        obstacle_geoms=np.array([model.geom(obstacle_geom_name(o.name)).id for o in scenario.obstacles], dtype=int),
+        obstacle_xy=np.array([o.position for o in scenario.obstacles], dtype=float).reshape(-1, 2),
+        obstacle_radius=np.array([o.radius for o in scenario.obstacles], dtype=float),
+        obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
+        obstacle_names=tuple(o.name for o in scenario.obstacles),
+    )
