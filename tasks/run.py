@@ -1,0 +1,157 @@
+"""Fly one episode: `python -m tasks.run --task NAME | --scenario FILE [options]`.
+
+Writes `<out>/<task>_<controller>_<stamp>.rrd` (unless --no-record) and a summary JSON, prints a short summary,
+exits 0 on a completed episode whatever its outcome, 2 on bad input (one line, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import fields
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import NoReturn, Sequence
+
+from controllers.registry import DEFAULT_LAW, LAWS, get_law, params_as_dict, parse_params
+from tasks.registry import DESCRIPTIONS, TASKS, get_task
+from uav_mj.errors import InputError
+from uav_mj.scenario import Scenario, load_scenario
+
+DEFAULT_OUT = Path("logs")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise InputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m tasks.run", description=__doc__.splitlines()[0])
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--task", help="a named task (see --list)")
+    source.add_argument("--scenario", type=Path, help="a scenario TOML file")
+    p.add_argument("--controller", default=DEFAULT_LAW, help=f"steering law (default {DEFAULT_LAW}; see --list)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a law parameter (repeatable)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default logs/)")
+    p.add_argument("--summary", type=Path, help="summary JSON path (default: beside the recording in --out)")
+    p.add_argument("--no-record", action="store_true", help="write no .rrd recording")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--spawn", action="store_true", help="also stream live to a newly spawned Rerun viewer")
+    live.add_argument("--connect", metavar="ADDR", help="also stream live to a running Rerun viewer at ADDR")
+    p.add_argument("--list", action="store_true", help="list tasks, controllers and their parameters, then exit")
+    return p
+
+
+def listing() -> str:
+    lines = ["tasks:"]
+    lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in TASKS]
+    lines.append("controllers (parameters: name = default [unit] meaning):")
+    for law in LAWS.values():
+        lines.append(f"  {law.name:<18} {law.summary}")
+        for f in fields(law.Params):
+            unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
+            choices = f" (one of {', '.join(f.metadata['choices'])})" if f.metadata["choices"] else ""
+            lines.append(f"      {f.name} = {f.default}{unit} {f.metadata['doc']}{choices}")
+    return "\n".join(lines)
+
+
+def _check_writable_dir(path: Path, flag: str) -> None:
+    """Refuse before flying, so bad output paths never cost an episode, and nothing is created yet."""
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise InputError(f"{flag} {str(path)!r} is not a folder: {str(probe)!r} is a file")
+    if not os.access(probe, os.W_OK):
+        raise InputError(f"{flag} {str(path)!r} is not writable")
+
+
+def _resolve(args: argparse.Namespace) -> tuple[Scenario, str]:
+    if args.task is None and args.scenario is None:
+        raise InputError("give --task NAME or --scenario FILE (tasks: " + ", ".join(TASKS) + ")")
+    if args.task is not None:
+        return get_task(args.task), args.task
+    scenario = load_scenario(args.scenario)
+    return scenario, scenario.name
+
+
+def human_summary(data: dict) -> str:
+    lines = [f"{data['task']} / {data['controller']}: {data['outcome']} after {data['time_s']:.1f} s, "
+             f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"]
+    for o in data["obstacles"]:
+        lines.append(f"  {o['name']}: min distance {o['min_distance_m']:.2f} m "
+                     f"(surface clearance {o['min_clearance_m']:.2f} m)")
+    lines.append("  safety radius violated" if data["safety_violated"] else "  safety radius kept")
+    if data.get("physics_error"):
+        lines.append(f"  physics error: {data['physics_error']}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.list:
+        print(listing())
+        return 0
+    scenario, task_name = _resolve(args)
+    law = get_law(args.controller)
+    params = parse_params(law, args.param)
+    _check_writable_dir(args.out, "--out")
+    if args.summary is not None:
+        if args.summary.is_dir():
+            raise InputError(f"--summary {str(args.summary)!r} is a folder; give a file path")
+        _check_writable_dir(args.summary.parent, "--summary")
+
+    from uav_mj.env import make_environment
+    from uav_mj.episode import run_episode
+    from uav_mj.metrics import evaluate
+    from uav_mj.summary import summary, write_json
+
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
+    stem = f"{task_name}_{law.name}_{stamp}"
+    live = None
+    if args.spawn or args.connect:
+        from uav_mj.recording import LiveStream
+
+        live = LiveStream(scenario, spawn=args.spawn, connect=args.connect, name=stem)
+    try:
+        record = run_episode(make_environment(scenario, law.policy(params)), on_step=live)
+    finally:
+        if live is not None:
+            live.close()
+
+    params_dict = params_as_dict(params)
+    recording_path, status = None, 0
+    if not args.no_record:
+        from uav_mj.recording import save_recording
+
+        try:
+            recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.name,
+                                                params=params_dict))
+        except OSError as exc:  # keep the flown episode: the summary is still written
+            print(f"error: the recording could not be written: {exc}", file=sys.stderr)
+            status = 1
+    data = summary(task_name, law.name, params_dict, evaluate(record), recording_path,
+                   record.scenario, record.error)
+    summary_path = write_json(data, args.summary or args.out / f"{stem}.json")
+    print(human_summary(data))
+    if recording_path:
+        print(f"recording: {recording_path}\n  open it with: rerun {recording_path}")
+    print(f"summary:   {summary_path}")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""The command line: bad input exits 2 with one clear line and writes nothing; a good run writes its outputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tasks.run import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = """name = "short"
+[goal]
+position = [200.0, 0.0]
+[uav]
+speed = 20.0
+[[obstacles]]
+position = [100.0, 3.0]
+radius = 10.0
+"""
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
+    code = main(args)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+BAD_INPUTS = [
+    (["--task", "two_obstacle"], ["--task", "'two_obstacle'", "two_obstacles"]),
+    (["--task", "two_obstacles", "--controller", "expansion"], ["controller", "'expansion'", "expansion_rate"]),
+    (["--task", "two_obstacles", "--param", "k_x=1"], ["param k_x", "k_e"]),
+    (["--task", "two_obstacles", "--param", "k_e"], ["--param", "'k_e'", "NAME=VALUE"]),
+    (["--task", "two_obstacles", "--param", "=3"], ["--param", "'=3'"]),
+    (["--task", "two_obstacles", "--param", "k_e=abc"], ["param k_e", "'abc'", "number"]),
+    (["--task", "two_obstacles", "--param", "k_e=nan"], ["param k_e", "'nan'", "finite"]),
+    (["--task", "two_obstacles", "--param", "c3=0"], ["param c3", "0.0", "> 0"]),
+    (["--task", "two_obstacles", "--controller", "angular_width", "--param", "c5_variant=tan"],
+     ["param c5_variant", "'tan'", "arctan"]),
+    (["--task", "two_obstacles", "--param", "clip_negative_rate=maybe"], ["clip_negative_rate", "'maybe'"]),
+    (["--task", "two_obstacles", "--scenario", "x.toml"], ["--scenario", "--task"]),
+    ([], ["--task", "--scenario"]),
+    (["--task", "two_obstacles", "--bogus"], ["--bogus"]),
+]
+
+
+@pytest.mark.parametrize("args,needles", BAD_INPUTS)
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(args, needles, tmp_path, capsys):
+    out = tmp_path / "out"
+    code, stdout, stderr = run_cli(args + ["--out", str(out)], capsys)
+    assert code == 2
+    assert stdout == ""
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("content,needles", [
+    ("[goal]\nposition = [1000.0, 0.0]\n[uav]\nspeed = -1.0\n", ["uav.speed", "-1.0", "> 0"]),
+    ("[goal]\nposition = [1000.0, 0.0\n", ["not valid TOML"]),
+    ("[uav]\nspeed = 1.0\n", ["goal", "required"]),
+    ("[goal]\nposition = [1000.0, 0.0]\n[[obstacles]]\nposition = [500.0, 0.0]\nradius = 10.0\nradious = 3\n",
+     ["obstacles[0].radious", "allowed keys"]),
+])
+def test_bad_scenario_file_exits_2(content, needles, tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(content)
+    out = tmp_path / "out"
+    code, stdout, stderr = run_cli(["--scenario", str(path), "--out", str(out)], capsys)
+    assert code == 2 and stdout == ""
+    assert len(stderr.strip().splitlines()) == 1
+    for needle in needles:
+        assert needle in stderr
+    assert not out.exists()
+
+
+def test_missing_scenario_file_exits_2(tmp_path, capsys):
+    code, _, stderr = run_cli(["--scenario", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "does not exist" in stderr and "none.toml" in stderr
+
+
+def test_out_that_is_a_file_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code, _, stderr = run_cli(["--task", "two_obstacles", "--out", str(blocker / "sub")], capsys)
+    assert code == 2 and "--out" in stderr
+
+
+def test_list_shows_tasks_laws_parameters_and_units(capsys):
+    code, out, _ = run_cli(["--list"], capsys)
+    assert code == 0
+    for needle in ("two_obstacles", "single_obstacle", "size_error", "expansion_rate", "angular_width",
+                   "distance", "k_e = 200.0 [s]", "c4 = 0.025 [1/m]", "b = 5.5 [1/s]"):
+        assert needle in out
+
+
+def test_run_writes_summary_with_the_contract_keys(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    summary = tmp_path / "s.json"
+    code, out, _ = run_cli(["--scenario", str(path), "--no-record", "--out", str(tmp_path / "o"),
+                            "--summary", str(summary), "--param", "k_e=150"], capsys)
+    assert code == 0
+    data = json.loads(summary.read_text())
+    for key in ("task", "controller", "params", "outcome", "time_s", "path_length_m", "max_heading_deviation_deg",
+                "safety_violated", "obstacles", "recording", "versions"):
+        assert key in data
+    assert data["task"] == "short" and data["controller"] == "expansion_rate"
+    assert data["params"]["k_e"] == 150.0 and data["recording"] is None
+    assert data["outcome"] in ("reached_goal", "collision", "timeout", "physics_error")
+    assert set(data["obstacles"][0]) >= {"name", "min_distance_m", "min_clearance_m"}
+    assert data["obstacles"][0]["min_clearance_m"] == pytest.approx(data["obstacles"][0]["min_distance_m"] - 10.0)
+    assert set(data["versions"]) >= {"mujoco", "dm_control", "rerun_sdk"}
+    assert "short / expansion_rate" in out
+
+
+def test_subprocess_bad_input_has_no_traceback(tmp_path):
+    env = dict(os.environ, MUJOCO_GL="egl", CI="1")
+    proc = subprocess.run([sys.executable, "-m", "tasks.run", "--task", "nope", "--out", str(tmp_path / "o")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert "'nope'" in proc.stderr and "two_obstacles" in proc.stderr
+    assert not (tmp_path / "o").exists()

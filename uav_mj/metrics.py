@@ -1,0 +1,52 @@
+"""Metrics: pure functions of a finished episode record."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_mj.geometry import path_min_distance, wrap_angle
+from uav_mj.record import EpisodeRecord
+
+
+@dataclass(frozen=True)
+class ObstacleMetrics:
+    name: str
+    min_distance_m: float   # centre to centre, as the paper's "minimum distance"
+    min_clearance_m: float  # UAV centre to the obstacle surface: min_distance_m - radius
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    outcome: str
+    time_s: float
+    path_length_m: float
+    max_heading_deviation_deg: float  # from the start-to-goal bearing
+    safety_violated: bool             # some clearance < the UAV's safety radius
+    heading_effort_rad2_s3: float     # integral of applied psi_ddot^2 dt
+    obstacles: tuple[ObstacleMetrics, ...]
+
+
+def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
+    s = record.scenario
+    centres = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in s.obstacles], dtype=float)
+    # Segment-wise minimum: exact on each step's straight chord, so no pass between samples is missed.
+    min_distance = path_min_distance(record.xy, centres) if len(radii) else np.zeros(0)
+    clearance = min_distance - radii
+    line = math.atan2(s.goal.position[1] - s.uav.start[1], s.goal.position[0] - s.uav.start[0])
+    deviation = np.abs(wrap_angle(record.heading - line))
+    dt = s.sim.control_period_s
+    applied = record.applied[np.isfinite(record.applied)]
+    return EpisodeMetrics(
+        outcome=record.outcome,
+        time_s=float(record.time[-1]),
+        path_length_m=float(np.hypot(*np.diff(record.xy, axis=0).T).sum()),
+        max_heading_deviation_deg=float(np.degrees(deviation.max())),
+        safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
+        heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
+        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c))
+                        for o, d, c in zip(s.obstacles, min_distance, clearance)),
+    )

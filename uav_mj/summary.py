@@ -1,0 +1,61 @@
+"""The summary JSON of one episode (DESIGN §5): SI units, names carry units."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from uav_mj.metrics import EpisodeMetrics
+from uav_mj.scenario import Scenario
+
+
+def versions() -> dict[str, str]:
+    out = {}
+    for package in ("mujoco", "dm-control", "rerun-sdk", "numpy"):
+        try:
+            out[package.replace("-", "_")] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package.replace("-", "_")] = "not installed"
+    return out
+
+
+def summary(task: str, controller: str, params: dict[str, Any], metrics: EpisodeMetrics,
+            recording: str | None, scenario: Scenario, error: str | None = None) -> dict[str, Any]:
+    m = dataclasses.asdict(metrics)
+    return {
+        "task": task,
+        "controller": controller,
+        "params": params,
+        "outcome": m.pop("outcome"),
+        "time_s": m.pop("time_s"),
+        "path_length_m": m.pop("path_length_m"),
+        "max_heading_deviation_deg": m.pop("max_heading_deviation_deg"),
+        "safety_violated": m.pop("safety_violated"),
+        "obstacles": m.pop("obstacles"),
+        "recording": recording,
+        "versions": versions(),
+        **m,
+        "physics_error": error,
+        "scenario": dataclasses.asdict(scenario),
+    }
+
+
+def write_json(data: dict[str, Any], path: str | Path) -> Path:
+    """Write atomically: a crash never leaves a half-written summary."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return path
