@@ -16,6 +16,7 @@ class ObstacleMetrics:
     name: str
     min_distance_m: float   # centre to centre, as the paper's "minimum distance"
     min_clearance_m: float  # UAV centre to the obstacle surface: min_distance_m - radius
+    passed_on: str          # "left" or "right": the obstacle's side relative to the UAV's track at closest approach
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,12 @@ def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
     deviation = np.abs(wrap_angle(record.heading - line))
     dt = s.sim.control_period_s
     applied = record.applied[np.isfinite(record.applied)]
+    closest = np.hypot(*(record.xy[:, None, :] - centres[None]).transpose(2, 0, 1)).argmin(axis=0)
+    sides = []
+    for i, k in enumerate(closest):
+        step = record.xy[min(k + 1, len(record.xy) - 1)] - record.xy[max(k - 1, 0)]
+        rel = centres[i] - record.xy[k]
+        sides.append("left" if step[0] * rel[1] - step[1] * rel[0] > 0 else "right")
     return EpisodeMetrics(
         outcome=record.outcome,
         time_s=float(record.time[-1]),
@@ -47,6 +54,6 @@ def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
         max_heading_deviation_deg=float(np.degrees(deviation.max())),
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
-        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c))
-                        for o, d, c in zip(s.obstacles, min_distance, clearance)),
+        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c), side)
+                        for o, d, c, side in zip(s.obstacles, min_distance, clearance, sides)),
     )
