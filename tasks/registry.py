@@ -6,12 +6,14 @@ from tasks import paper
 from uav_mj.errors import unknown_choice
 from uav_mj.scenario import Scenario
 
-TASKS: dict[str, Scenario] = {s.name: s for s in paper.SCENARIOS}
+TASKS: dict[str, Scenario] = {s.name: s for s in (*paper.SCENARIOS, *paper.AS_FLOWN)}
 
 DESCRIPTIONS: dict[str, str] = {
     "single_obstacle": "paper scenario 1: one r = 20 m cylinder at (500, 0.5)",
     "two_obstacles": "paper scenario 2: r = 20 m at (400, 20) and r = 10 m at (600, -55)",
     "size_error": "paper scenario 3: r = 20 m at (500, 0.5), size prior 5 m",
+    "single_obstacle_as_flown": "scenario 1 as the paper's numbers were produced: r = 20 m at (400, 20)",
+    "size_error_as_flown": "scenario 3 as the paper's numbers were produced: r = 20 m at (400, 20), prior 5 m",
 }
 
 
