@@ -140,7 +140,7 @@ def _main(argv: Sequence[str] | None) -> int:
         try:
             recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.name,
                                                 params=params_dict))
-        except OSError as exc:  # keep the flown episode: the summary is still written
+        except (OSError, RuntimeError) as exc:  # keep the flown episode: the summary is still written
             print(f"error: the recording could not be written: {exc}", file=sys.stderr)
             status = 1
     data = summary(task_name, law.name, params_dict, evaluate(record), recording_path,
