@@ -64,12 +64,7 @@ def ideal_open_loop(speed: float, heading0: float, accel: np.ndarray):
 OPEN_LOOP_CASES = [
     # (speed m/s, flight time s, turns (amplitude rad, angular frequency rad/s)): >= 1000 m each
     pytest.param(0.9, 1111.2, ((0.5, 2 * math.pi / 300.0), (0.2, 2 * math.pi / 97.0)), id="paper_speed_0.9"),
-    pytest.param(20.0, 50.0, ((0.5, 2 * math.pi / 25.0), (0.2, 2 * math.pi / 9.0)), id="fast_20",
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "BUG (uav_mj/world.py World.physics / uav_mj/env.py): the first physics step after reset uses "
-                     "stale actuator_velocity = 0 (dm_control's after_reset forwards with actuation disabled and "
-                     "legacy_step reuses it), so the airspeed servo flies ~2V for one substep: a one-off V*dt "
-                     "along-track jump (0.2 m at 20 m/s). See test_first_control_step_flies_exactly_v_times_h."))),
+    pytest.param(20.0, 50.0, ((0.5, 2 * math.pi / 25.0), (0.2, 2 * math.pi / 9.0)), id="fast_20"),
 ]
 
 
@@ -110,12 +105,6 @@ def test_open_loop_track_matches_ideal_kinematics(speed, time_limit, turns):
     assert error.max() <= 0.01, f"max position error {error.max():.4f} m over {speed * rec.time[-1]:.0f} m"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (uav_mj/world.py World.physics / uav_mj/env.py make_environment): dm_control's reset_context calls "
-    "Physics.after_reset() after UavTask.initialize_episode; it runs mj_forward with actuation disabled, leaving "
-    "actuator_velocity = 0; with legacy_step=True the first env.step begins with mj_step2 on that stale state, so "
-    "the airspeed servo sees 0 m/s and pushes the first substep to ~2V (V*dt*100/101 extra along-track). Fix: a "
-    "Physics subclass whose after_reset() is a plain forward(), or legacy_step=False."))
 @pytest.mark.parametrize("speed", [0.9, 20.0])
 def test_first_control_step_flies_exactly_v_times_h(speed):
     """Straight flight at the held airspeed: every control step covers V h, the first one included."""

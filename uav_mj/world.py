@@ -44,9 +44,17 @@ class World:
     obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
     obstacle_names: tuple[str, ...]
 
-    def physics(self) -> dm_mujoco.Physics:
+    def physics(self) -> UavPhysics:
         """A fresh dm_control Physics on this model (each environment owns one)."""
-        return dm_mujoco.Physics.from_model(DmMjModel(self.model))
+        return UavPhysics.from_model(DmMjModel(self.model))
+
+
+class UavPhysics(dm_mujoco.Physics):
+    def after_reset(self) -> None:
+        # dm_control's default runs mj_forward with actuation disabled, which leaves the servos' actuator velocity
+        # at 0: the first (legacy) step would then see 0 m/s and fly its first substep at ~2x airspeed. The task
+        # sets meaningful controls in initialize_episode, so a plain forward is right here.
+        self.forward()
 
 
 def build(scenario: Scenario) -> World:
