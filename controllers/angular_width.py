@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import SteeringParams, param, sanitize, steering_terms
+from controllers.potential import SteeringParams, clip_distance, clip_width, param, steering_terms
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
 
@@ -37,19 +37,19 @@ class Params(SteeringParams):
 
 
 def c5(p: Params, obs: Observation) -> np.ndarray:
-    radii = np.where(obs.obstacle_assumed_radius > 0, obs.obstacle_assumed_radius, np.inf)
+    assumed = clip_distance(obs.obstacle_assumed_radius)
+    radii = np.where(assumed > 0, assumed, np.inf)
     r_min = np.min(radii, axis=-1) if p.min_radius is None else np.asarray(p.min_radius, dtype=float)
     r_min = np.where(np.isfinite(r_min), r_min, 0.0)   # no obstacle at all: c5 = pi/2 is never used
-    ratio = r_min / np.maximum(r_min + obs.uav_radius, 1e-12)
+    ratio = r_min / np.maximum(r_min + clip_distance(obs.uav_radius), 1e-12)
     half = np.arcsin(ratio) if p.c5_variant == "asin" else np.arctan(ratio)
     return np.pi / 2 - 2.0 * half
 
 
 def strength(p: Params, obs: Observation) -> np.ndarray:
     c = np.minimum(c5(p, obs)[..., None], _CAP)
-    return np.tan(np.minimum(obs.obstacle_width + c, _CAP)) - np.tan(c)
+    return np.tan(np.minimum(clip_width(obs.obstacle_width) + c, _CAP)) - np.tan(c)
 
 
 def terms(p: Params, obs: Observation) -> SteeringTerms:
-    obs = sanitize(obs)
     return steering_terms(p, obs, strength(p, obs))

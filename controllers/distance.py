@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import SteeringParams, param, sanitize, steering_terms
+from controllers.potential import SteeringParams, clip_distance, clip_width, param, steering_terms
 from uav_mj.observation import Observation, SteeringTerms
 
 NAME = "distance"
@@ -24,8 +24,8 @@ class Params(SteeringParams):
 
 
 def estimated_distance(obs: Observation) -> np.ndarray:
-    half_sine = np.maximum(np.sin(obs.obstacle_width / 2.0), 1e-12)
-    return obs.obstacle_assumed_radius / half_sine
+    half_sine = np.maximum(np.sin(clip_width(obs.obstacle_width) / 2.0), 1e-12)
+    return clip_distance(obs.obstacle_assumed_radius) / half_sine
 
 
 def strength(p: Params, obs: Observation) -> np.ndarray:
@@ -33,5 +33,4 @@ def strength(p: Params, obs: Observation) -> np.ndarray:
 
 
 def terms(p: Params, obs: Observation) -> SteeringTerms:
-    obs = sanitize(obs)
     return steering_terms(p, obs, strength(p, obs))

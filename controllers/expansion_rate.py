@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import SteeringParams, param, sanitize, steering_terms
+from controllers.potential import SteeringParams, clip_rate, param, steering_terms
 from uav_mj.observation import Observation, SteeringTerms
 
 NAME = "expansion_rate"
@@ -25,12 +25,11 @@ class Params(SteeringParams):
 
 
 def strength(p: Params, obs: Observation) -> np.ndarray:
-    rate = obs.obstacle_width_rate
+    rate = clip_rate(obs.obstacle_width_rate)
     if p.clip_negative_rate:
         rate = np.maximum(rate, 0.0)
     return p.k_e * rate
 
 
 def terms(p: Params, obs: Observation) -> SteeringTerms:
-    obs = sanitize(obs)
     return steering_terms(p, obs, strength(p, obs))

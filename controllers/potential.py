@@ -45,20 +45,39 @@ class SteeringParams:
 
 
 # Physical domain of each observation; clipping to it keeps every finite input finite on output and never binds
-# in a real episode (rates of 1e6 rad/s do not occur).
+# in a real episode (rates of 1e6 rad/s do not occur). Each term clips the fields it reads, where it reads them,
+# so a law pays only for its own inputs (this runs every control step).
 _MAX_RATE = 1e6
 _MAX_DISTANCE = 1e9
 
 
+# ndarray.clip is np.clip's own kernel without its two Python dispatch layers (half the cost on tiny arrays).
+
+def clip_rate(x: np.ndarray) -> np.ndarray:
+    """A turn rate or expansion rate (rad/s), clipped to +-1e6."""
+    return np.asarray(x).clip(-_MAX_RATE, _MAX_RATE)
+
+
+def clip_distance(x: np.ndarray) -> np.ndarray:
+    """A distance or radius (m), clipped to [0, 1e9]."""
+    return np.asarray(x).clip(0.0, _MAX_DISTANCE)
+
+
+def clip_width(x: np.ndarray) -> np.ndarray:
+    """An angular width (rad), clipped to [0, pi]."""
+    return np.asarray(x).clip(0.0, np.pi)
+
+
 def sanitize(obs: Observation) -> Observation:
+    """The whole observation clipped to its physical domain (the laws clip just what they read, with these bounds)."""
     return replace(
         obs,
-        turn_rate=np.clip(obs.turn_rate, -_MAX_RATE, _MAX_RATE),
-        goal_distance=np.clip(obs.goal_distance, 0.0, _MAX_DISTANCE),
-        obstacle_width=np.clip(obs.obstacle_width, 0.0, np.pi),
-        obstacle_width_rate=np.clip(obs.obstacle_width_rate, -_MAX_RATE, _MAX_RATE),
-        obstacle_assumed_radius=np.clip(obs.obstacle_assumed_radius, 0.0, _MAX_DISTANCE),
-        uav_radius=np.clip(obs.uav_radius, 0.0, _MAX_DISTANCE),
+        turn_rate=clip_rate(obs.turn_rate),
+        goal_distance=clip_distance(obs.goal_distance),
+        obstacle_width=clip_width(obs.obstacle_width),
+        obstacle_width_rate=clip_rate(obs.obstacle_width_rate),
+        obstacle_assumed_radius=clip_distance(obs.obstacle_assumed_radius),
+        uav_radius=clip_distance(obs.uav_radius),
     )
 
 
@@ -77,7 +96,7 @@ def obstacle_offset(obs: Observation) -> np.ndarray:
 
 
 def goal_gain(p: SteeringParams, obs: Observation) -> np.ndarray:
-    return p.k_g * (np.exp(-p.c1 * obs.goal_distance) + p.c2)
+    return p.k_g * (np.exp(-p.c1 * clip_distance(obs.goal_distance)) + p.c2)
 
 
 def steering_terms(p: SteeringParams, obs: Observation, strength: np.ndarray) -> SteeringTerms:
@@ -85,7 +104,7 @@ def steering_terms(p: SteeringParams, obs: Observation, strength: np.ndarray) ->
     e = obstacle_offset(obs)
     angular = p.k_o * e * np.exp(-p.c3 * np.abs(e))
     obstacles = np.where(obs.visible, angular * strength, 0.0)
-    return SteeringTerms(damping=-p.b * obs.turn_rate, goal=-goal_gain(p, obs) * goal_offset(obs),
+    return SteeringTerms(damping=-p.b * clip_rate(obs.turn_rate), goal=-goal_gain(p, obs) * goal_offset(obs),
                          obstacles=obstacles)
 
 

@@ -26,6 +26,7 @@ class FiniteDifference:
     def update(self, width: np.ndarray, visible: np.ndarray) -> np.ndarray:
         both = visible & self._had_previous
         rate = np.where(both, (width - self._previous) / self._dt, 0.0)
-        self._previous = np.where(visible, width, 0.0)
+        # Entries not visible now are never read back (the next rate needs this frame visible), so keep the frame.
+        self._previous = width.copy()
         self._had_previous = visible.copy()
         return rate

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap to [-pi, pi)."""
+    if isinstance(a, float):
+        # A scalar (the heading, every control step) stays a float: the same IEEE operations as numpy's, without
+        # its per-call overhead. math.tau is 2.0 * np.pi exactly.
+        return (a + math.pi) % math.tau - math.pi
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
@@ -14,9 +20,10 @@ def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.nd
     """Distance from each centre (N, 2) to the segment a-b (2,): exact for the straight chord flown in one step."""
     ab = b - a
     denom = float(ab @ ab)
-    t = np.zeros(len(centres)) if denom == 0.0 else np.clip((centres - a) @ ab / denom, 0.0, 1.0)
-    closest = a + t[:, None] * ab
-    return np.hypot(*(centres - closest).T)
+    # ndarray.clip: np.clip's kernel without its Python dispatch (this runs twice per control step).
+    t = np.zeros(len(centres)) if denom == 0.0 else ((centres - a) @ ab / denom).clip(0.0, 1.0)
+    gap = centres - (a + t[:, None] * ab)
+    return np.hypot(gap[:, 0], gap[:, 1])
 
 
 def path_min_distance(xy: np.ndarray, centres: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ entry per slot; slots beyond the scenario's obstacles are never visible.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from dm_env import specs
@@ -46,7 +46,9 @@ class Observation:
         return cls(**{name: np.asarray(obs[name]) for name in OBSERVATION_FIELDS})
 
     def as_dict(self) -> OrderedDict[str, np.ndarray]:
-        return OrderedDict((f.name, getattr(self, f.name)) for f in fields(self))
+        # The instance dict holds exactly the fields, in declaration order; copying it is what dm_control calls for
+        # every control step, so no per-call `dataclasses.fields`.
+        return OrderedDict(vars(self))
 
     @property
     def visible(self) -> np.ndarray:

@@ -51,6 +51,7 @@ class RecordBuilder:
     def __init__(self, scenario: Scenario, capacity: int) -> None:
         n = len(scenario.obstacles)
         self.scenario = scenario
+        self._n = n
         self.rows = 0
         self.arrays: dict[str, np.ndarray] = {k: np.full(capacity, np.nan) for k in _PER_STEP}
         self.arrays.update({k: np.full((capacity, n), np.nan) for k in _PER_OBSTACLE})
@@ -78,10 +79,9 @@ class RecordBuilder:
         a["commanded"][k] = task.commanded
         a["applied"][k] = task.applied
         if task.terms is not None:
-            n = len(task.world.obstacle_names)
             a["damping_term"][k] = task.terms.damping
             a["goal_term"][k] = task.terms.goal
-            a["obstacle_terms"][k] = task.terms.obstacles[..., :n]
+            a["obstacle_terms"][k] = task.terms.obstacles[..., : self._n]
 
     def finish(self, outcome: str, error: str | None = None) -> EpisodeRecord:
         cut = {k: v[: self.rows].copy() for k, v in self.arrays.items()}

@@ -28,15 +28,17 @@ def true_geometry(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.nd
                   radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact distance, bearing, width theta = 2 asin(r/d) (erratum of eq. 2) and its rate, per obstacle."""
     rel = obstacle_xy - position                      # (N, 2)
-    distance = np.hypot(rel[:, 0], rel[:, 1])
-    bearing = np.arctan2(rel[:, 1], rel[:, 0])
-    ratio = np.minimum(radius / np.maximum(distance, 1e-12), 1.0)
+    rx, ry = rel[:, 0], rel[:, 1]
+    distance = np.hypot(rx, ry)
+    bearing = np.arctan2(ry, rx)
+    guarded = np.maximum(distance, 1e-12)             # one guard against d = 0 for the three divisions below
+    ratio = np.minimum(radius / guarded, 1.0)
     width = 2.0 * np.arcsin(ratio)
-    # d(dist)/dt = -(rel . v)/d ; d(theta)/dt = -2 r d_dot / (d^2 sqrt(1 - r^2/d^2)); zero once inside.
+    # Closing speed -d(dist)/dt = (rel . v)/d ; d(theta)/dt = 2 r (-d_dot) / (d^2 sqrt(1 - r^2/d^2)); zero once inside.
     inside = ratio >= 1.0
-    d_dot = -(rel @ velocity) / np.maximum(distance, 1e-12)
+    closing = (rel @ velocity) / guarded
     root = np.sqrt(np.where(inside, 1.0, 1.0 - ratio * ratio))
-    rate = np.where(inside, 0.0, -2.0 * radius * d_dot / (np.maximum(distance, 1e-12) ** 2 * root))
+    rate = np.where(inside, 0.0, 2.0 * radius * closing / (guarded ** 2 * root))
     return distance, bearing, width, rate
 
 

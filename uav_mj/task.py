@@ -15,6 +15,7 @@ Reward (for RL users), per control step:
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from typing import Callable
 
@@ -34,6 +35,10 @@ Policy = Callable[[Observation], SteeringTerms]
 REACHED_GOAL, COLLISION, TIMEOUT, PHYSICS_ERROR = "reached_goal", "collision", "timeout", "physics_error"
 OUTCOMES = (REACHED_GOAL, COLLISION, TIMEOUT, PHYSICS_ERROR)
 GOAL_BONUS, COLLISION_PENALTY, SAFETY_PENALTY = 100.0, 100.0, 1.0
+# The chord flown in one step passes no closer to a centre than (distance from its end) - (its length); the exact
+# chord distance is computed only when that bound comes within this margin (m) of a threshold. The margin dwarfs
+# rounding, so the decisions are exactly those of computing it every step.
+NEAR_MARGIN_M = 1.0
 
 
 class UavTask(control.Task):
@@ -44,12 +49,19 @@ class UavTask(control.Task):
         self._n = len(world.obstacle_names)
         self._slots = scenario.slots
         self._goal = np.asarray(scenario.goal.position, dtype=float)
+        self._goal_row = self._goal[None]   # (1, 2): the goal as the one centre of `segment_distance`
+        self._goal_radius = scenario.goal.radius
         self._limit = scenario.actuator.max_yaw_accel
+        self._range = scenario.sensor.range
+        self._uav_radius = scenario.uav.radius
         self._estimator = FiniteDifference(self._n, scenario.sim.control_period_s)
         self._assumed = np.zeros(self._slots)
         self._assumed[: self._n] = world.obstacle_assumed_radius
         self._safety_distance = world.obstacle_radius + scenario.uav.safety_radius
         self._collision_distance = world.obstacle_radius + scenario.uav.radius
+        self._step_at_airspeed = scenario.uav.speed * scenario.sim.control_period_s   # m per control step
+        # x, y, yaw, x_dot, y_dot, yaw_rate: where they sit in [qpos, qvel]
+        self._uav_state = np.concatenate([world.qpos_adr, world.model.nq + world.dof_adr])
 
     # -- what the episode loop reads after each step -------------------------------------------------------------
     outcome: str | None
@@ -75,7 +87,6 @@ class UavTask(control.Task):
         self.commanded = self.applied = 0.0
         self.terms = None
         self._estimator.reset()
-        self.position = self._position(physics)
         self._reward = 0.0
         self._sense(physics)
 
@@ -90,55 +101,60 @@ class UavTask(control.Task):
             commanded = float(action[0])
         self.commanded = commanded
         # NaN passes through unclipped: MuJoCo flags it (mjWARN_BADCTRL) and the episode ends in physics_error.
-        self.applied = commanded if np.isnan(commanded) else float(np.clip(commanded, -self._limit, self._limit))
+        self.applied = commanded if math.isnan(commanded) else min(max(commanded, -self._limit), self._limit)
         physics.data.ctrl[self.world.actuator_yaw] = self.applied
 
     def after_step(self, physics) -> None:
-        state = np.concatenate([physics.data.qpos, physics.data.qvel])
-        if not np.all(np.isfinite(state)):
-            raise control.PhysicsError("non-finite state: qpos/qvel contain NaN or Inf")
-        previous, self.position = self.position, self._position(physics)
-        distance = segment_distance(previous, self.position, self.world.obstacle_xy)
-        goal_before = float(np.hypot(*(self._goal - previous)))
+        # The previous observation's goal distance is d_g at the start of this step.
+        previous, goal_before = self.position, float(self.observation.goal_distance)
         self._sense(physics)
-        u = self.scenario.uav
-        period = self.scenario.sim.control_period_s
-        self._reward = (goal_before - float(self.observation.goal_distance)) / (u.speed * period)
-        if np.any(distance < self._safety_distance):
-            self._reward -= SAFETY_PENALTY
-        if np.any(distance <= self._collision_distance):
-            self.outcome = COLLISION
-            self._reward -= COLLISION_PENALTY
-        elif segment_distance(previous, self.position, self._goal[None])[0] <= self.scenario.goal.radius:
+        goal_after = float(self.observation.goal_distance)
+        self._reward = (goal_before - goal_after) / self._step_at_airspeed
+        chord = self.position - previous
+        reach = math.hypot(chord[0], chord[1]) + NEAR_MARGIN_M
+        if (self.reading.true_distance - self._safety_distance <= reach).any():
+            # Near an obstacle's safety zone (which contains its collision zone): the exact chord distance.
+            distance = segment_distance(previous, self.position, self.world.obstacle_xy)
+            if (distance < self._safety_distance).any():
+                self._reward -= SAFETY_PENALTY
+            if (distance <= self._collision_distance).any():
+                self.outcome = COLLISION
+                self._reward -= COLLISION_PENALTY
+                return
+        if (goal_after - self._goal_radius <= reach
+                and segment_distance(previous, self.position, self._goal_row)[0] <= self._goal_radius):
             self.outcome = REACHED_GOAL
             self._reward += GOAL_BONUS
 
-    def _position(self, physics) -> np.ndarray:
-        return physics.data.qpos[self.world.qpos_adr[:2]].copy()
-
     def _sense(self, physics) -> None:
+        state = np.concatenate((physics.data.qpos, physics.data.qvel))
+        # A backstop: dm_control's own check (MuJoCo's warnings) normally raises first, inside Physics.step.
+        if not np.isfinite(state).all():
+            raise control.PhysicsError("non-finite state: qpos/qvel contain NaN or Inf")
+        uav = state.take(self._uav_state)   # a fresh copy: x, y, yaw, x_dot, y_dot, yaw_rate
         w = self.world
-        qvel = physics.data.qvel[w.dof_adr]
-        self.reading = geometric(self.position, qvel[:2], w.obstacle_xy, w.obstacle_radius, self.scenario.sensor.range)
+        self.position = uav[:2]
+        self.reading = geometric(self.position, uav[3:5], w.obstacle_xy, w.obstacle_radius, self._range)
         self.width_rate = self._estimator.update(self.reading.width, self.reading.visible)
-        self.observation = self._observe(physics.data.qpos[w.qpos_adr[2]], qvel[2])
+        self.observation = self._observe(float(uav[2]), uav[5])
+
+    def _slots_of(self, values: np.ndarray) -> np.ndarray:
+        """Per-obstacle values (fresh each step) in the observation's fixed slots, zero-padded."""
+        if self._slots == self._n:
+            return values
+        out = np.zeros(self._slots)
+        out[: self._n] = values
+        return out
 
     def _observe(self, heading: float, turn_rate: float) -> Observation:
-        r, n, slots = self.reading, self._n, self._slots
-
-        def slot(values: np.ndarray) -> np.ndarray:
-            out = np.zeros(slots)
-            out[:n] = values
-            return out
-
-        to_goal = self._goal - self.position
+        r = self.reading
+        dx, dy = self._goal - self.position
         return Observation(
             heading=np.array(wrap_angle(heading)), turn_rate=np.array(turn_rate),
-            goal_bearing=np.array(np.arctan2(to_goal[1], to_goal[0])),
-            goal_distance=np.array(np.hypot(to_goal[0], to_goal[1])),
-            uav_radius=np.array(self.scenario.uav.radius),
-            obstacle_visible=slot(r.visible.astype(float)), obstacle_bearing=slot(r.bearing),
-            obstacle_width=slot(r.width), obstacle_width_rate=slot(self.width_rate),
+            goal_bearing=np.array(np.arctan2(dy, dx)), goal_distance=np.array(np.hypot(dx, dy)),
+            uav_radius=np.array(self._uav_radius),
+            obstacle_visible=self._slots_of(r.visible.astype(float)), obstacle_bearing=self._slots_of(r.bearing),
+            obstacle_width=self._slots_of(r.width), obstacle_width_rate=self._slots_of(self.width_rate),
             obstacle_assumed_radius=self._assumed.copy())
 
     # -- dm_control interface --------------------------------------------------------------------------------------
