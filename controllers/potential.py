@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from uav_mj.errors import ValidationError, unknown_choice
+from uav_mj.geometry import wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 
 
@@ -81,18 +82,14 @@ def sanitize(obs: Observation) -> Observation:
     )
 
 
-def wrap(a: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def goal_offset(obs: Observation) -> np.ndarray:
-    return wrap(obs.heading - obs.goal_bearing)
+    # Each angle is wrapped before the difference, so finite angles of any size cannot overflow to inf.
+    return wrap_angle(wrap_angle(obs.heading) - wrap_angle(obs.goal_bearing))
 
 
 def obstacle_offset(obs: Observation) -> np.ndarray:
     """psi - psi_o per slot (..., slots)."""
-    return wrap(obs.heading[..., None] - obs.obstacle_bearing)
+    return wrap_angle(wrap_angle(obs.heading)[..., None] - wrap_angle(obs.obstacle_bearing))
 
 
 def goal_gain(p: SteeringParams, obs: Observation) -> np.ndarray:

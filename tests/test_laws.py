@@ -140,11 +140,6 @@ def test_mirrored_scene_mirrors_the_command(law, obs):
         assert math.copysign(1.0, float(a.goal)) != math.copysign(1.0, float(b.goal))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (controllers/potential.py `wrap`, same in uav_mj/geometry.py `wrap_angle`): (a + pi) % 2pi - pi rounds "
-    "a + pi, so wrap(-a) != -wrap(a) in the last bit for ~13% of in-range angles (e.g. heading 1.3 rad, goal 0), "
-    "and the mirrored command is not exactly the negated command. Fix: a - 2pi*np.round(a / 2pi), which is odd "
-    "exactly (round-half-even is symmetric), then map +pi to -pi for the [-pi, pi) convention."))
 @pytest.mark.parametrize("law", LAW_NAMES)
 @settings(max_examples=150, deadline=None)
 @given(obs=realistic_obs())
@@ -177,11 +172,6 @@ def test_any_finite_observation_gives_a_finite_command(law, obs):
         assert_all_finite(law, obs)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (controllers/potential.py `goal_offset` and `obstacle_offset`; the clipping helpers / `sanitize` bound "
-    "every field but the angles): heading - goal_bearing overflows to inf for finite angles of opposite sign near "
-    "1e308, and wrap(inf) is NaN, so the command is NaN. Fix: wrap each angle before differencing, "
-    "wrap(wrap(psi) - wrap(psi_g)) (a difference of wrapped angles is at most 2 pi)."))
 @pytest.mark.parametrize("law", LAW_NAMES)
 @settings(max_examples=200, deadline=None)
 @given(obs=finite_obs())

@@ -8,12 +8,19 @@ import numpy as np
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap to [-pi, pi)."""
+    """Wrap to [-pi, pi), exactly odd (wrap(-a) == -wrap(a) bit for bit, except at +-pi itself).
+
+    a - 2 pi round(a / 2 pi) is odd because round-half-to-even is; the classic (a + pi) % 2 pi - pi rounds a + pi and
+    breaks mirror symmetry in the last bit for about one angle in eight.
+    """
     if isinstance(a, float):
-        # A scalar (the heading, every control step) stays a float: the same IEEE operations as numpy's, without
-        # its per-call overhead. math.tau is 2.0 * np.pi exactly.
-        return (a + math.pi) % math.tau - math.pi
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+        # A scalar (the heading, every control step) stays a float: the same IEEE operations as numpy's, without its
+        # per-call overhead. Python's round() on a float is half-to-even like np.round; math.tau == 2.0 * np.pi.
+        w = a - math.tau * round(a / math.tau)
+        return -math.pi if w >= math.pi else w
+    a = np.asarray(a)
+    w = a - 2.0 * np.pi * np.round(a / (2.0 * np.pi))
+    return np.where(w >= np.pi, -np.pi, w)
 
 
 def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.ndarray:
