@@ -82,14 +82,16 @@ def sanitize(obs: Observation) -> Observation:
     )
 
 
-def goal_offset(obs: Observation) -> np.ndarray:
-    # Each angle is wrapped before the difference, so finite angles of any size cannot overflow to inf.
-    return wrap_angle(wrap_angle(obs.heading) - wrap_angle(obs.goal_bearing))
+def offsets(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """psi - psi_g (...) and psi - psi_o per slot (..., slots), wrapped to [-pi, pi).
 
-
-def obstacle_offset(obs: Observation) -> np.ndarray:
-    """psi - psi_o per slot (..., slots)."""
-    return wrap_angle(wrap_angle(obs.heading)[..., None] - wrap_angle(obs.obstacle_bearing))
+    Each angle is wrapped before the difference, so finite angles of any size cannot overflow to inf; the heading is
+    wrapped once for the goal and every obstacle.
+    """
+    psi = wrap_angle(obs.heading)
+    goal = wrap_angle(psi - wrap_angle(obs.goal_bearing))
+    obstacles = wrap_angle(np.asarray(psi)[..., None] - wrap_angle(obs.obstacle_bearing))
+    return goal, obstacles
 
 
 def goal_gain(p: SteeringParams, obs: Observation) -> np.ndarray:
@@ -98,11 +100,10 @@ def goal_gain(p: SteeringParams, obs: Observation) -> np.ndarray:
 
 def steering_terms(p: SteeringParams, obs: Observation, strength: np.ndarray) -> SteeringTerms:
     """Eq. (3) with the law's obstacle strength S (..., slots); invisible slots contribute nothing."""
-    e = obstacle_offset(obs)
+    eg, e = offsets(obs)
     angular = p.k_o * e * np.exp(-p.c3 * np.abs(e))
     obstacles = np.where(obs.visible, angular * strength, 0.0)
-    return SteeringTerms(damping=-p.b * clip_rate(obs.turn_rate), goal=-goal_gain(p, obs) * goal_offset(obs),
-                         obstacles=obstacles)
+    return SteeringTerms(damping=-p.b * clip_rate(obs.turn_rate), goal=-goal_gain(p, obs) * eg, obstacles=obstacles)
 
 
 def potential(p: SteeringParams, obs: Observation, strength: np.ndarray) -> np.ndarray:
@@ -110,7 +111,7 @@ def potential(p: SteeringParams, obs: Observation, strength: np.ndarray) -> np.n
 
     -dPhi/dpsi is the goal term plus the obstacle terms of `steering_terms` (checked by the tests).
     """
-    eg = goal_offset(obs)
-    e = np.abs(obstacle_offset(obs))
+    eg, e = offsets(obs)
+    e = np.abs(e)
     phi_o = p.k_o * (p.c3 * e + 1.0) / p.c3**2 * np.exp(-p.c3 * e) * strength
     return 0.5 * goal_gain(p, obs) * eg**2 + np.where(obs.visible, phi_o, 0.0).sum(axis=-1)

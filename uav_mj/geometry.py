@@ -13,13 +13,18 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     a - 2 pi round(a / 2 pi) is odd because round-half-to-even is; the classic (a + pi) % 2 pi - pi rounds a + pi and
     breaks mirror symmetry in the last bit for about one angle in eight.
     """
+    if isinstance(a, np.ndarray) and a.ndim == 0:
+        a = float(a)
     if isinstance(a, float):
-        # A scalar (the heading, every control step) stays a float: the same IEEE operations as numpy's, without its
-        # per-call overhead. Python's round() on a float is half-to-even like np.round; math.tau == 2.0 * np.pi.
+        # One angle (the heading, the goal bearing: several per control step) is wrapped as a float: the same IEEE
+        # operations as numpy's, without its per-call overhead. Python's round() on a float is half-to-even like
+        # np.rint; math.tau == 2.0 * np.pi. round() cannot take inf or NaN, which wrap to NaN as in numpy.
+        if not math.isfinite(a):
+            return math.nan
         w = a - math.tau * round(a / math.tau)
         return -math.pi if w >= math.pi else w
     a = np.asarray(a)
-    w = a - 2.0 * np.pi * np.round(a / (2.0 * np.pi))
+    w = a - math.tau * np.rint(a / math.tau)   # np.rint: np.round's zero-decimals kernel, without its dispatch
     return np.where(w >= np.pi, -np.pi, w)
 
 
