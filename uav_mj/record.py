@@ -12,7 +12,7 @@ import numpy as np
 
 from uav_mj.scenario import Scenario
 
-_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "damping_term", "goal_term")
+_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term")
 _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
                  "true_distance", "true_bearing", "true_width", "true_width_rate")
 
@@ -28,6 +28,7 @@ class EpisodeRecord:
     turn_rate: np.ndarray        # (T,) rad/s
     commanded: np.ndarray        # (T,) rad/s^2
     applied: np.ndarray          # (T,) rad/s^2, after the actuator limit
+    achieved: np.ndarray         # (T,) rad/s^2, mean psi_ddot flown over the step (after lag, delay, turn limit)
     damping_term: np.ndarray     # (T,) rad/s^2 (NaN when the agent is not a potential-field law)
     goal_term: np.ndarray        # (T,) rad/s^2
     obstacle_terms: np.ndarray   # (T, N) rad/s^2
@@ -39,6 +40,7 @@ class EpisodeRecord:
     true_bearing: np.ndarray     # (T, N) rad
     true_width: np.ndarray       # (T, N) rad
     true_width_rate: np.ndarray  # (T, N) rad/s
+    wind: np.ndarray             # (T, 2) m/s, world frame, applied over the step from row k on
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
@@ -56,6 +58,7 @@ class RecordBuilder:
         self.arrays: dict[str, np.ndarray] = {k: np.full(capacity, np.nan) for k in _PER_STEP}
         self.arrays.update({k: np.full((capacity, n), np.nan) for k in _PER_OBSTACLE})
         self.arrays["xy"] = np.full((capacity, 2), np.nan)
+        self.arrays["wind"] = np.full((capacity, 2), np.nan)
 
     def add_state(self, task, physics) -> None:
         k, a, r = self.rows, self.arrays, task.reading
@@ -78,6 +81,8 @@ class RecordBuilder:
         k, a = self.rows - 1, self.arrays
         a["commanded"][k] = task.commanded
         a["applied"][k] = task.applied
+        a["achieved"][k] = task.achieved
+        a["wind"][k] = task.wind_velocity
         if task.terms is not None:
             a["damping_term"][k] = task.terms.damping
             a["goal_term"][k] = task.terms.goal

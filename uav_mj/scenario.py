@@ -56,11 +56,53 @@ class Obstacle:
 class SensorSpec:
     range: float = _f(1500.0, "m", "detection range: visible when centre distance <= range")
     slots: int | None = _f(None, "", "observation slots for obstacles (default: number of obstacles)", "int?")
+    # Sensor errors (all off by default; noise and dropout draw from their own seeded streams, randomness.py).
+    bearing_noise_deg: float = _f(0.0, "deg", "std of Gaussian noise added to each measured bearing")
+    bearing_bias_deg: float = _f(0.0, "deg", "constant offset added to each measured bearing")
+    width_noise_deg: float = _f(0.0, "deg", "std of Gaussian noise added to each measured width (clipped at 0)")
+    width_bias_deg: float = _f(0.0, "deg", "constant offset added to each measured width (clipped at 0)")
+    latency_s: float = _f(0.0, "s", "measurement age; a whole multiple of sim.control_period_s")
+    dropout_prob: float = _f(0.0, "", "probability that a visible obstacle is missed in a frame, in [0, 1)")
+    size_prior_error_rel: float = _f(0.0, "", "relative error of every size prior: r_hat x (1 + this), > -1")
 
 
 @dataclass(frozen=True)
 class Actuator:
     max_yaw_accel: float = _f(10.0, "rad/s^2", "yaw angular-acceleration limit (actuator ctrlrange)")
+    lag_s: float = _f(0.0, "s", "first-order lag of the yaw acceleration (MuJoCo filterexact); 0 = none")
+    delay_s: float = _f(0.0, "s", "pure delay of the yaw command (MuJoCo actuator delay); whole multiple of "
+                                  "sim.timestep_s; 0 = none")
+    max_bank_deg: float | None = _f(None, "deg", "coordinated-turn limit |psi_dot| <= g tan(bank) / airspeed; "
+                                                 "default none", "float?")
+
+
+TURBULENCE_LEVELS = ("none", "light", "moderate", "severe", "custom")
+GUST_SHAPES = ("one_minus_cos", "step", "ramp")
+
+
+@dataclass(frozen=True)
+class Gust:
+    start_s: float = _f(None, "s", "gust onset time (required)")
+    duration_s: float = _f(None, "s", "gust length (required): 1-cos pulse length, step length or ramp rise time")
+    amplitude: Vec2 = _f(None, "m/s", "peak gust velocity [east, north] (required)", "vec2")
+    shape: str = _f("one_minus_cos", "", "one_minus_cos | step | ramp (ramp holds its amplitude afterwards)", "str")
+
+
+@dataclass(frozen=True)
+class Wind:
+    mean: Vec2 = _f((0.0, 0.0), "m/s", "constant wind [east, north]", "vec2")
+    turbulence: str = _f("none", "", "Dryden MIL-F-8785C level: none | light | moderate | severe | custom", "str")
+    altitude_m: float = _f(100.0, "m", "altitude for the low-altitude Dryden scales, in (0, 304.8]")
+    sigma_mps: Vec2 | None = _f(None, "m/s", "custom turbulence only: [sigma_u, sigma_v]", "vec2?")
+    length_m: Vec2 | None = _f(None, "m", "custom turbulence only: [L_u, L_v]", "vec2?")
+    shear_per_s: tuple[Vec2, Vec2] | None = _f(None, "1/s", "linear shear: wind += G @ position, "
+                                                            "G = [[dWe/dx, dWe/dy], [dWn/dx, dWn/dy]]", "mat2?")
+    gusts: tuple[Gust, ...] = _f((), "", "scheduled discrete gusts ([[wind.gusts]])", "gusts")
+
+    @property
+    def active(self) -> bool:
+        return (tuple(self.mean) != (0.0, 0.0) or self.turbulence != "none" or self.shear_per_s is not None
+                or bool(self.gusts))
 
 
 @dataclass(frozen=True)
@@ -82,6 +124,8 @@ class Scenario:
     sensor: SensorSpec = SensorSpec()
     actuator: Actuator = Actuator()
     sim: Sim = Sim()
+    wind: Wind = Wind()
+    seed: int = 0  # one per episode; split per source by uav_mj.randomness
 
     def __post_init__(self) -> None:
         # Fill obstacle names first, so every later message can use them.
@@ -127,10 +171,23 @@ def _positive(where: str, value: object, unit: str = "") -> float:
     return x
 
 
-def _vec2(where: str, value: object) -> Vec2:
+def _vec2(where: str, value: object, unit: str = "m") -> Vec2:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ValidationError(where, value, "must be two finite numbers [x, y] in m")
-    return (_number(f"{where}[0]", value[0], "m"), _number(f"{where}[1]", value[1], "m"))
+        raise ValidationError(where, value, f"must be two finite numbers [x, y] in {unit}")
+    return (_number(f"{where}[0]", value[0], unit), _number(f"{where}[1]", value[1], unit))
+
+
+def _nonnegative(where: str, value: object, unit: str = "") -> float:
+    x = _number(where, value, unit)
+    if x < 0.0:
+        raise ValidationError(where, value, f"must be >= 0{f' {unit}' if unit else ''}")
+    return x
+
+
+def _multiple_of(where: str, value: float, base: float, base_name: str) -> None:
+    k = value / base
+    if value != 0.0 and (k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-9 * k):
+        raise ValidationError(where, value, f"must be 0 or a whole multiple of {base_name} = {base} s")
 
 
 def _name(where: str, value: object) -> str:
@@ -165,6 +222,7 @@ def _validate(s: Scenario) -> None:
                                   f"must be >= the number of obstacles ({len(s.obstacles)}) and >= 1")
     _positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
     _validate_sim(s.sim)
+    _validate_disturbances(s)
     seen: set[str] = set()
     for i, o in enumerate(s.obstacles):
         where = f"obstacles[{i}]"
@@ -201,19 +259,83 @@ def _validate_sim(sim: Sim) -> None:
         _positive("sim.time_limit_s", sim.time_limit_s, "s")
 
 
+def _validate_disturbances(s: Scenario) -> None:
+    if isinstance(s.seed, bool) or not isinstance(s.seed, int) or s.seed < 0:
+        raise ValidationError("seed", s.seed, "must be an integer >= 0")
+    a, sen, dt = s.actuator, s.sensor, s.sim.timestep_s
+    _nonnegative("actuator.lag_s", a.lag_s, "s")
+    _multiple_of("actuator.delay_s", _nonnegative("actuator.delay_s", a.delay_s, "s"), dt, "sim.timestep_s")
+    if a.max_bank_deg is not None and not 0.0 < _number("actuator.max_bank_deg", a.max_bank_deg, "deg") < 90.0:
+        raise ValidationError("actuator.max_bank_deg", a.max_bank_deg, "must be in (0, 90) deg")
+    for key in ("bearing_noise_deg", "width_noise_deg"):
+        _nonnegative(f"sensor.{key}", getattr(sen, key), "deg")
+    for key in ("bearing_bias_deg", "width_bias_deg"):
+        _number(f"sensor.{key}", getattr(sen, key), "deg")
+    _multiple_of("sensor.latency_s", _nonnegative("sensor.latency_s", sen.latency_s, "s"),
+                 s.sim.control_period_s, "sim.control_period_s")
+    if not 0.0 <= _number("sensor.dropout_prob", sen.dropout_prob) < 1.0:
+        raise ValidationError("sensor.dropout_prob", sen.dropout_prob, "must be in [0, 1)")
+    if _number("sensor.size_prior_error_rel", sen.size_prior_error_rel) <= -1.0:
+        raise ValidationError("sensor.size_prior_error_rel", sen.size_prior_error_rel,
+                              "must be > -1 (the size prior must stay positive)")
+    w = s.wind
+    _vec2("wind.mean", w.mean, "m/s")
+    if w.turbulence not in TURBULENCE_LEVELS:
+        raise ValidationError("wind.turbulence", w.turbulence, "must be one of: " + ", ".join(TURBULENCE_LEVELS))
+    altitude = _positive("wind.altitude_m", w.altitude_m, "m")
+    if altitude > 304.8:
+        raise ValidationError("wind.altitude_m", w.altitude_m, "must be <= 304.8 m (1000 ft, the low-altitude model)")
+    custom = w.turbulence == "custom"
+    for key in ("sigma_mps", "length_m"):
+        value = getattr(w, key)
+        if custom and value is None:
+            raise ValidationError(f"wind.{key}", None, "required when wind.turbulence = 'custom'")
+        if not custom and value is not None:
+            raise ValidationError(f"wind.{key}", list(value), "only allowed when wind.turbulence = 'custom'")
+    if custom:
+        for i, x in enumerate(_vec2("wind.sigma_mps", w.sigma_mps, "m/s")):
+            _positive(f"wind.sigma_mps[{i}]", x, "m/s")
+        for i, x in enumerate(_vec2("wind.length_m", w.length_m, "m")):
+            _positive(f"wind.length_m[{i}]", x, "m")
+    if w.shear_per_s is not None:
+        _mat2("wind.shear_per_s", w.shear_per_s)
+    for i, g in enumerate(w.gusts):
+        where = f"wind.gusts[{i}]"
+        for key in ("start_s", "duration_s", "amplitude"):
+            if getattr(g, key) is None:
+                raise ValidationError(f"{where}.{key}", None, "required: start_s, duration_s (s), amplitude [m/s]")
+        _nonnegative(f"{where}.start_s", g.start_s, "s")
+        _positive(f"{where}.duration_s", g.duration_s, "s")
+        _vec2(f"{where}.amplitude", g.amplitude, "m/s")
+        if g.shape not in GUST_SHAPES:
+            raise ValidationError(f"{where}.shape", g.shape, "must be one of: " + ", ".join(GUST_SHAPES))
+
+
+def _mat2(where: str, value: object) -> tuple[Vec2, Vec2]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValidationError(where, value, "must be a 2x2 matrix [[a, b], [c, d]] in 1/s")
+    return (_vec2(f"{where}[0]", value[0], "1/s"), _vec2(f"{where}[1]", value[1], "1/s"))
+
+
 # ---------------------------------------------------------------------------------------------------- TOML
 
-_SECTIONS = {"uav": Uav, "goal": Goal, "sensor": SensorSpec, "actuator": Actuator, "sim": Sim}
+_SECTIONS = {"uav": Uav, "goal": Goal, "sensor": SensorSpec, "actuator": Actuator, "sim": Sim, "wind": Wind}
 
 
-def _typed(where: str, kind: str, value: object) -> object:
+def _typed(where: str, kind: str, value: object, unit: str = "m") -> object:
     """Convert a TOML value by the field's declared kind; ranges are checked later by `_validate`."""
     if kind.endswith("?"):
         kind = kind[:-1]
     if kind == "float":
         return _number(where, value)
     if kind == "vec2":
-        return _vec2(where, value)
+        return _vec2(where, value, unit or "m")
+    if kind == "mat2":
+        return _mat2(where, value)
+    if kind == "gusts":
+        if not isinstance(value, list):
+            raise ValidationError(where, value, "must be an array of tables ([[wind.gusts]])")
+        return tuple(_section(f"{where}[{i}]", Gust, g) for i, g in enumerate(value))
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValidationError(where, value, "must be an integer")
@@ -232,12 +354,13 @@ def _section(where: str, cls: type, data: object) -> Any:
     for key in data:
         if key not in known:
             raise unknown_key(where, key, known)
-    return cls(**{k: _typed(f"{where}.{k}", known[k].metadata["kind"], v) for k, v in data.items()})
+    return cls(**{k: _typed(f"{where}.{k}", known[k].metadata["kind"], v, known[k].metadata["unit"])
+                  for k, v in data.items()})
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     """Build and validate a scenario from parsed TOML (a plain dict). Unknown keys at any level are errors."""
-    top = {"name", "obstacles", *_SECTIONS}
+    top = {"name", "seed", "obstacles", *_SECTIONS}
     for key in data:
         if key not in top:
             raise unknown_key("", key, top)
@@ -246,6 +369,8 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     kwargs: dict[str, Any] = {k: _section(k, cls, data[k]) for k, cls in _SECTIONS.items() if k in data}
     if "name" in data:
         kwargs["name"] = _typed("name", "str", data["name"])
+    if "seed" in data:
+        kwargs["seed"] = _typed("seed", "int", data["seed"])
     raw = data.get("obstacles", [])
     if not isinstance(raw, list):
         raise ValidationError("obstacles", raw, "must be an array of tables ([[obstacles]])")

@@ -27,7 +27,9 @@ from uav_mj.expansion import FiniteDifference
 from uav_mj.geometry import segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms, observation_spec
 from uav_mj.scenario import Scenario
+from uav_mj.sensor_errors import SensorErrors, active as sensor_errors_active
 from uav_mj.sensors import SensorReading, geometric
+from uav_mj.wind import WindField
 from uav_mj.world import World
 
 Policy = Callable[[Observation], SteeringTerms]
@@ -57,6 +59,13 @@ class UavTask(control.Task):
         self._estimator = FiniteDifference(self._n, scenario.sim.control_period_s)
         self._assumed = np.zeros(self._slots)
         self._assumed[: self._n] = world.obstacle_assumed_radius
+        if scenario.sensor.size_prior_error_rel != 0.0:
+            self._assumed[: self._n] *= 1.0 + scenario.sensor.size_prior_error_rel
+        period = scenario.sim.control_period_s
+        # Disturbances exist only when configured, so an undisturbed episode runs exactly the code it always did.
+        self._wind = WindField(scenario.wind, scenario.uav.speed, period) if scenario.wind.active else None
+        self._errors = (SensorErrors(scenario.sensor, self._n, period)
+                        if sensor_errors_active(scenario.sensor) else None)
         self._safety_distance = world.obstacle_radius + scenario.uav.safety_radius
         self._collision_distance = world.obstacle_radius + scenario.uav.radius
         self._step_at_airspeed = scenario.uav.speed * scenario.sim.control_period_s   # m per control step
@@ -71,6 +80,8 @@ class UavTask(control.Task):
     position: np.ndarray            # (2,) m, UAV centre
     commanded: float                # psi_ddot asked for in the last step (rad/s^2)
     applied: float                  # psi_ddot applied (clipped to the actuator limit)
+    achieved: float                 # mean psi_ddot actually flown over the last step (after lag, delay, turn limit)
+    wind_velocity: tuple[float, float]  # m/s, world: the wind applied over the last (or, after reset, next) step
     terms: SteeringTerms | None     # the wrapped policy's terms for the last step
 
     def initialize_episode(self, physics) -> None:
@@ -82,9 +93,17 @@ class UavTask(control.Task):
         physics.data.ctrl[w.actuator_airspeed] = u.speed
         physics.data.ctrl[w.actuator_sideslip] = 0.0
         physics.data.ctrl[w.actuator_yaw] = 0.0
+        self._k = 0
+        self.wind_velocity = (0.0, 0.0)
+        if self._wind is not None:
+            self._wind.reset(self.scenario.seed)
+            self._apply_wind(physics)  # start in equilibrium with the air mass: ground velocity = air + wind
+            physics.data.qvel[w.dof_adr[:2]] += self.wind_velocity
+        if self._errors is not None:
+            self._errors.reset(self.scenario.seed)
         physics.forward()
         self.outcome = None
-        self.commanded = self.applied = 0.0
+        self.commanded = self.applied = self.achieved = 0.0
         self.terms = None
         self._estimator.reset()
         self._reward = 0.0
@@ -103,10 +122,27 @@ class UavTask(control.Task):
         # NaN passes through unclipped: MuJoCo flags it (mjWARN_BADCTRL) and the episode ends in physics_error.
         self.applied = commanded if math.isnan(commanded) else min(max(commanded, -self._limit), self._limit)
         physics.data.ctrl[self.world.actuator_yaw] = self.applied
+        self.achieved = float("nan")
+        self._turn_rate_before = float(physics.data.qvel[self.world.dof_adr[2]])
+        if self._wind is not None:
+            self._apply_wind(physics)
+
+    def _apply_wind(self, physics) -> None:
+        """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
+        w = self.world
+        heading = float(physics.data.qpos[w.qpos_adr[2]])
+        wx, wy = self._wind.velocity(self._k, float(physics.data.time), physics.data.qpos[w.qpos_adr[:2]], heading)
+        c, s = np.cos(heading), np.sin(heading)
+        physics.data.ctrl[w.actuator_airspeed] = self.scenario.uav.speed + c * wx + s * wy
+        physics.data.ctrl[w.actuator_sideslip] = -s * wx + c * wy
+        self.wind_velocity = (wx, wy)
 
     def after_step(self, physics) -> None:
         # The previous observation's goal distance is d_g at the start of this step.
         previous, goal_before = self.position, float(self.observation.goal_distance)
+        self._k += 1
+        self.achieved = (float(physics.data.qvel[self.world.dof_adr[2]]) - self._turn_rate_before) / \
+            self.scenario.sim.control_period_s
         self._sense(physics)
         goal_after = float(self.observation.goal_distance)
         self._reward = (goal_before - goal_after) / self._step_at_airspeed
@@ -135,6 +171,8 @@ class UavTask(control.Task):
         w = self.world
         self.position = uav[:2]
         self.reading = geometric(self.position, uav[3:5], w.obstacle_xy, w.obstacle_radius, self._range)
+        if self._errors is not None:
+            self.reading = self._errors.apply(self.reading)
         self.width_rate = self._estimator.update(self.reading.width, self.reading.visible)
         self.observation = self._observe(float(uav[2]), uav[5])
 

@@ -5,6 +5,7 @@ This is the one place in Python that knows MJCF names; everything else uses the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,7 @@ JOINTS = ("x", "y", "yaw")
 AIRSPEED, SIDESLIP, YAW = "airspeed", "sideslip", "yaw_accel"
 OBSTACLE_HEIGHT_M = 200.0  # cylinders stand on z = 0; the UAV flies at its body's z (50 m)
 OBSTACLE_RGBA = (0.85, 0.25, 0.2, 1.0)
+GRAVITY = 9.80665  # m/s^2, for the coordinated-turn limit only (the model itself has no gravity)
 
 
 def obstacle_geom_name(name: str) -> str:
@@ -43,13 +45,33 @@ class World:
     obstacle_radius: np.ndarray  # (N,) m, true
     obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
     obstacle_names: tuple[str, ...]
+    max_turn_rate: float | None = None  # rad/s, coordinated-turn limit g tan(bank_max) / airspeed
 
     def physics(self) -> UavPhysics:
         """A fresh dm_control Physics on this model (each environment owns one)."""
-        return UavPhysics.from_model(DmMjModel(self.model))
+        physics = UavPhysics.from_model(DmMjModel(self.model))
+        if self.max_turn_rate is not None:
+            physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate)
+        return physics
 
 
 class UavPhysics(dm_mujoco.Physics):
+    turn_limit: tuple[int, float] | None = None  # (yaw dof, max |psi_dot| rad/s)
+
+    def step(self, nstep: int = 1) -> None:
+        if self.turn_limit is None:
+            super().step(nstep)
+            return
+        # The bank angle saturates: the turn rate cannot exceed its limit at any physics step (not just at control
+        # steps). Clamping qvel is that saturation; forward() refreshes the derived quantities the next step uses.
+        dof, limit = self.turn_limit
+        for _ in range(nstep):
+            super().step(1)
+            rate = self.data.qvel[dof]
+            if abs(rate) > limit:
+                self.data.qvel[dof] = math.copysign(limit, rate)
+                self.forward()
+
     def after_reset(self) -> None:
         # dm_control's default runs mj_forward with actuation disabled, which leaves the servos' actuator velocity
         # at 0: the first (legacy) step would then see 0 m/s and fly its first substep at ~2x airspeed. The task
@@ -69,6 +91,13 @@ def build(scenario: Scenario) -> World:
     limit = scenario.actuator.max_yaw_accel
     yaw = spec.actuator(YAW)
     yaw.ctrlrange = [-limit, limit]
+    a = scenario.actuator
+    if a.lag_s > 0.0:  # exact first-order lag of the achieved yaw acceleration, any timestep (NOTES)
+        yaw.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+        yaw.dynprm = [a.lag_s] + [0.0] * 9
+    if a.delay_s > 0.0:  # pure transport delay: a ring buffer of past controls in the physics state
+        yaw.delay = a.delay_s
+        yaw.nsample = round(a.delay_s / scenario.sim.timestep_s) + 2
     model = spec.compile()
 
     uav = model.body(UAV_BODY).id
@@ -86,4 +115,6 @@ def build(scenario: Scenario) -> World:
         obstacle_radius=np.array([o.radius for o in scenario.obstacles], dtype=float),
         obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
         obstacle_names=tuple(o.name for o in scenario.obstacles),
+        max_turn_rate=(None if a.max_bank_deg is None
+                       else GRAVITY * math.tan(math.radians(a.max_bank_deg)) / scenario.uav.speed),
     )

@@ -1,0 +1,85 @@
+"""The wind the UAV flies in: mean + linear shear + scheduled gusts + Dryden turbulence, in the world frame.
+
+The task adds it, rotated into the body frame, to the airspeed and sideslip servo targets every control step, so the
+servos hold the *air* velocity and the ground track is air velocity + wind (NOTES "Wind"). Laws never see it.
+Turbulence is a frozen field along the air path: sample k sits at path distance k * V * dt and its (u, v) components
+are along and across the air velocity (the body x axis), so every law meets the same gust sequence at the same time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uav_mj.dryden import Dryden, DrydenParams, low_altitude
+from uav_mj.randomness import stream
+from uav_mj.scenario import Gust, Wind
+
+_BLOCK = 1024  # turbulence samples generated per refill
+
+
+def turbulence_params(wind: Wind) -> DrydenParams | None:
+    if wind.turbulence == "none":
+        return None
+    if wind.turbulence == "custom":
+        (su, sv), (lu, lv) = wind.sigma_mps, wind.length_m
+        return DrydenParams(su, sv, sv, lu, lv, lv)
+    return low_altitude(wind.turbulence, wind.altitude_m)
+
+
+def gust_velocity(gust: Gust, t: float) -> tuple[float, float]:
+    """Gust velocity (m/s, world) at time t: 1-cos pulse peaking mid-way, rectangular step, or ramp then hold."""
+    x = (t - gust.start_s) / gust.duration_s
+    if x < 0.0:
+        return 0.0, 0.0
+    if gust.shape == "one_minus_cos":
+        f = 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) if x <= 1.0 else 0.0
+    elif gust.shape == "step":
+        f = 1.0 if x < 1.0 else 0.0
+    else:  # ramp
+        f = min(x, 1.0)
+    return f * gust.amplitude[0], f * gust.amplitude[1]
+
+
+class WindField:
+    """Wind at control step k. `reset(seed)` restarts the turbulence record, so an episode replays exactly."""
+
+    def __init__(self, wind: Wind, airspeed: float, control_period_s: float) -> None:
+        self.wind = wind
+        self._mean = (float(wind.mean[0]), float(wind.mean[1]))
+        self._shear = None if wind.shear_per_s is None else np.asarray(wind.shear_per_s, dtype=float)
+        self._turbulence = turbulence_params(wind)
+        self._ds = airspeed * control_period_s
+        self._dryden: Dryden | None = None
+        self._block = np.zeros((0, 3))
+        self._k0 = 0
+
+    def reset(self, seed: int) -> None:
+        if self._turbulence is not None:
+            self._dryden = Dryden(self._turbulence, self._ds, stream(seed, "turbulence"))
+            self._block, self._k0 = self._dryden.next_block(_BLOCK), 0
+
+    def turbulence(self, k: int) -> np.ndarray:
+        """(u, v, w) in m/s at step k (k only grows within an episode)."""
+        if self._dryden is None:
+            return np.zeros(3)
+        while k >= self._k0 + len(self._block):
+            self._k0 += len(self._block)
+            self._block = self._dryden.next_block(_BLOCK)
+        return self._block[k - self._k0]
+
+    def velocity(self, k: int, t: float, position: np.ndarray, heading: float) -> tuple[float, float]:
+        """World-frame horizontal wind (m/s) at control step k, time t, at `position`, for a UAV heading `heading`."""
+        wx, wy = self._mean
+        if self._shear is not None:
+            g = self._shear @ np.asarray(position, dtype=float)
+            wx, wy = wx + g[0], wy + g[1]
+        for gust in self.wind.gusts:
+            gx, gy = gust_velocity(gust, t)
+            wx, wy = wx + gx, wy + gy
+        if self._dryden is not None:
+            u, v, _ = self.turbulence(k)
+            c, s = math.cos(heading), math.sin(heading)
+            wx, wy = wx + c * u - s * v, wy + s * u + c * v
+        return wx, wy
