@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import NoReturn, Sequence
 
 from controllers.registry import DEFAULT_LAW, LAWS, get_law, params_as_dict, parse_params
+from tasks import overrides
 from tasks.registry import DESCRIPTIONS, TASKS, get_task
 from uav_mj.errors import InputError
 from uav_mj.scenario import Scenario, load_scenario
@@ -41,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     live = p.add_mutually_exclusive_group()
     live.add_argument("--spawn", action="store_true", help="also stream live to a newly spawned Rerun viewer")
     live.add_argument("--connect", metavar="ADDR", help="also stream live to a running Rerun viewer at ADDR")
+    overrides.add_arguments(p)
     p.add_argument("--list", action="store_true", help="list tasks, controllers and their parameters, then exit")
     return p
 
@@ -106,6 +108,7 @@ def _main(argv: Sequence[str] | None) -> int:
         print(listing())
         return 0
     scenario, task_name = _resolve(args)
+    scenario = overrides.apply(scenario, args)
     law = get_law(args.controller)
     params = parse_params(law, args.param)
     _check_writable_dir(args.out, "--out")

@@ -12,7 +12,8 @@ import numpy as np
 
 from uav_mj.scenario import Scenario
 
-_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term")
+_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
+             "wind_east", "wind_north")
 _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
                  "true_distance", "true_bearing", "true_width", "true_width_rate")
 
@@ -40,7 +41,8 @@ class EpisodeRecord:
     true_bearing: np.ndarray     # (T, N) rad
     true_width: np.ndarray       # (T, N) rad
     true_width_rate: np.ndarray  # (T, N) rad/s
-    wind: np.ndarray             # (T, 2) m/s, world frame, applied over the step from row k on
+    wind_east: np.ndarray        # (T,) m/s, world-frame wind applied over the step from row k on
+    wind_north: np.ndarray       # (T,) m/s
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
@@ -58,7 +60,6 @@ class RecordBuilder:
         self.arrays: dict[str, np.ndarray] = {k: np.full(capacity, np.nan) for k in _PER_STEP}
         self.arrays.update({k: np.full((capacity, n), np.nan) for k in _PER_OBSTACLE})
         self.arrays["xy"] = np.full((capacity, 2), np.nan)
-        self.arrays["wind"] = np.full((capacity, 2), np.nan)
 
     def add_state(self, task, physics) -> None:
         k, a, r = self.rows, self.arrays, task.reading
@@ -82,7 +83,7 @@ class RecordBuilder:
         a["commanded"][k] = task.commanded
         a["applied"][k] = task.applied
         a["achieved"][k] = task.achieved
-        a["wind"][k] = task.wind_velocity
+        a["wind_east"][k], a["wind_north"][k] = task.wind_velocity
         if task.terms is not None:
             a["damping_term"][k] = task.terms.damping
             a["goal_term"][k] = task.terms.goal

@@ -41,7 +41,19 @@ def summary(task: str, controller: str, params: dict[str, Any], metrics: Episode
         "versions": versions(),
         **m,
         "physics_error": error,
+        "seed": scenario.seed,
+        "disturbances": disturbances(scenario),
         "scenario": dataclasses.asdict(scenario),
+    }
+
+
+def disturbances(scenario: Scenario) -> dict[str, Any]:
+    """The disturbance settings in one place (they are also inside `scenario`), so campaigns can group by them."""
+    sensor = dataclasses.asdict(scenario.sensor)
+    return {
+        "wind": dataclasses.asdict(scenario.wind),
+        "actuator": dataclasses.asdict(scenario.actuator),
+        "sensor_errors": {k: v for k, v in sensor.items() if k not in ("range", "slots")},
     }
 
 
