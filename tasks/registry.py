@@ -1,8 +1,12 @@
-"""Every named task, by name. A task is a `Scenario` declared as data; `--list` shows them all."""
+"""Every named task, by name. A task is a `Scenario` declared as data; `--list` shows them all.
+
+`TASKS` is the clean paper suite (the task x law invariant tests fly every one of them, and hold its idealised
+invariants, e.g. ground speed = airspeed); `GALLERY` holds the disturbed variants, which have their own tests.
+"""
 
 from __future__ import annotations
 
-from tasks import paper
+from tasks import disturbed, paper
 from uav_mj.errors import unknown_choice
 from uav_mj.scenario import Scenario
 
@@ -14,10 +18,14 @@ DESCRIPTIONS: dict[str, str] = {
     "size_error": "paper scenario 3: r = 20 m at (500, 0.5), size prior 5 m",
     "single_obstacle_as_flown": "scenario 1 as the paper's numbers were produced: r = 20 m at (400, 20)",
     "size_error_as_flown": "scenario 3 as the paper's numbers were produced: r = 20 m at (400, 20), prior 5 m",
+    **disturbed.DESCRIPTIONS,
 }
+
+GALLERY: dict[str, Scenario] = {s.name: s for s in disturbed.GALLERY}
+ALL_TASKS: dict[str, Scenario] = {**TASKS, **GALLERY}
 
 
 def get_task(name: str) -> Scenario:
-    if name not in TASKS:
-        raise unknown_choice("--task", name, TASKS)
-    return TASKS[name]
+    if name not in ALL_TASKS:
+        raise unknown_choice("--task", name, ALL_TASKS)
+    return ALL_TASKS[name]

@@ -16,7 +16,7 @@ from typing import NoReturn, Sequence
 
 from controllers.registry import DEFAULT_LAW, LAWS, get_law, params_as_dict, parse_params
 from tasks import overrides
-from tasks.registry import DESCRIPTIONS, TASKS, get_task
+from tasks.registry import DESCRIPTIONS, GALLERY, TASKS, get_task
 from uav_mj.errors import InputError
 from uav_mj.scenario import Scenario, load_scenario
 
@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
 def listing() -> str:
     lines = ["tasks:"]
     lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in TASKS]
+    lines.append("disturbance gallery (tasks too):")
+    lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in GALLERY]
     lines.append("controllers (parameters: name = default [unit] meaning):")
     for law in LAWS.values():
         lines.append(f"  {law.name:<18} {law.summary}")

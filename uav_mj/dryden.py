@@ -80,6 +80,10 @@ def _transverse_step(length: float, ds: float) -> tuple[np.ndarray, np.ndarray, 
     return phi, np.linalg.cholesky(0.5 * (q + q.T)), c, np.linalg.cholesky(p)
 
 
+def _lower_times(chol: np.ndarray, z1: np.ndarray, z2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return chol[0, 0] * z1, chol[1, 0] * z1 + chol[1, 1] * z2
+
+
 class Dryden:
     """Turbulence samples (u, v, w) in m/s at path points 0, ds, 2 ds, ... for one seed.
 
@@ -108,8 +112,9 @@ class Dryden:
         au, bu = self._au, self._bu
         # Noise is pre-multiplied in bulk; the recursion runs on Python floats (numpy scalars cost ~10x more).
         nu = (bu * z[:, 0]).tolist()
-        nv = (z[:, 1:3] @ self._v[1].T).tolist()
-        nw = (z[:, 3:5] @ self._w[1].T).tolist()
+        # Elementwise (not matmul): BLAS kernels vary with the array size, which would make blocks change bits.
+        nv = np.column_stack(_lower_times(self._v[1], z[:, 1], z[:, 2])).tolist()
+        nw = np.column_stack(_lower_times(self._w[1], z[:, 3], z[:, 4])).tolist()
         (v11, v12), (v21, v22) = self._v[0].tolist()
         (w11, w12), (w21, w22) = self._w[0].tolist()
         xu = float(self._xu)
@@ -123,7 +128,7 @@ class Dryden:
             w1, w2 = w11 * w1 + w12 * w2 + nw[k][0], w21 * w1 + w22 * w2 + nw[k][1]
         xs = np.array(states)
         out[:, 0] = p.sigma_u * xs[:, 0]
-        out[:, 1] = p.sigma_v * (xs[:, 1:3] @ self._v[2])
-        out[:, 2] = p.sigma_w * (xs[:, 3:5] @ self._w[2])
+        out[:, 1] = p.sigma_v * (xs[:, 1] * self._v[2][0] + xs[:, 2] * self._v[2][1])
+        out[:, 2] = p.sigma_w * (xs[:, 3] * self._w[2][0] + xs[:, 4] * self._w[2][1])
         self._xu, self._xv, self._xw = xu, np.array([v1, v2]), np.array([w1, w2])
         return out

@@ -16,7 +16,9 @@ Entity layout (timeline `sim_time`, a duration in seconds):
     state/heading, state/turn_rate            deg, deg/s
     sensor/<name>/{bearing,width}/{estimate,truth}        deg
     sensor/<name>/expansion_rate/{estimate,truth}         deg/s
-    control/command/{commanded,applied}       rad/s^2 (psi_ddot)
+    control/command/{commanded,applied,achieved}   rad/s^2 (psi_ddot; achieved = after lag, delay, turn limit)
+    wind/velocity/{east,north}                m/s, world frame (only when the scenario has wind)
+    world/uav/wind                            wind arrow at the uav on the map (WIND_ARROW_S seconds of drift)
     control/{goal_term,damping_term}          rad/s^2
     control/obstacle_terms/<name>             rad/s^2
 
@@ -49,6 +51,8 @@ APP_ID = "uav-mj"
 TIMELINE = "sim_time"
 MAP_RATE_HZ = 10.0          # the map's uav pose; series keep the full control rate
 ARROW_LENGTH_M = 30.0       # heading arrow on the map
+WIND_ARROW_S = 60.0         # the map's wind arrow shows the drift the wind causes in this many seconds
+_WIND_COLOUR = (120, 220, 255)
 
 _OBSTACLE_COLOURS = ((230, 85, 13), (49, 130, 189), (49, 163, 84), (188, 80, 144), (255, 187, 40), (117, 107, 177))
 _ASSUMED_COLOUR = (255, 215, 0)
@@ -98,6 +102,7 @@ def default_blueprint(scenario: Scenario) -> rrb.Blueprint:
         rrb.TimeSeriesView(name="expansion rate θ̇ [deg/s]", origin="sensor",
                            contents=per_obstacle("expansion_rate")),
         rrb.TimeSeriesView(name="control ψ̈ [rad/s²]", origin="control"),
+        *([rrb.TimeSeriesView(name="wind [m/s]", origin="wind")] if scenario.wind.active else []),
     )
     return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[3, 2]), collapse_panels=False)
 
@@ -156,6 +161,9 @@ def _series_styles(scenario: Scenario) -> list[tuple[str, str, tuple[int, int, i
               ("state/turn_rate", "turn rate ψ̇ [deg/s]", (240, 240, 240)),
               ("control/command/commanded", "commanded ψ̈ [rad/s²]", (160, 160, 160)),
               ("control/command/applied", "applied ψ̈ [rad/s²]", (240, 240, 240)),
+              ("control/command/achieved", "achieved ψ̈ [rad/s²]", (255, 140, 60)),
+              ("wind/velocity/east", "wind east [m/s]", _WIND_COLOUR),
+              ("wind/velocity/north", "wind north [m/s]", (255, 120, 200)),
               ("control/goal_term", "goal term [rad/s²]", _GOAL_COLOUR),
               ("control/damping_term", "damping term [rad/s²]", (170, 120, 255))]
     units = {"bearing": ("ψ_o", "deg"), "width": ("θ", "deg"), "expansion_rate": ("θ̇", "deg/s")}
@@ -223,6 +231,12 @@ def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord) -> None:
             strict=True)
         rec.send_columns("world/path/flown", indexes=times, columns=rr.Points2D.columns(positions=p), strict=True)
         rec.log("world/path", rr.LineStrips2D([p], colors=[_PATH_COLOUR], radii=_LINE), static=True, strict=True)
+        if record.scenario.wind.active:
+            wind = np.column_stack([record.wind_east[rows], record.wind_north[rows]])
+            wind = np.where(np.isfinite(wind), wind, 0.0)  # the last row has no step, hence no wind
+            rec.send_columns("world/uav/wind", indexes=times, columns=[
+                *rr.Arrows2D.columns(origins=p, vectors=WIND_ARROW_S * _display(wind),
+                                     colors=np.tile(_WIND_COLOUR, (len(rows), 1)))], strict=True)
 
     _send_series(rec, "state/heading", t, np.degrees(record.heading))
     _send_series(rec, "state/turn_rate", t, np.degrees(record.turn_rate))
@@ -236,6 +250,10 @@ def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord) -> None:
         _send_series(rec, f"control/obstacle_terms/{name}", t, record.obstacle_terms[:, i])
     _send_series(rec, "control/command/commanded", t, record.commanded)
     _send_series(rec, "control/command/applied", t, record.applied)
+    _send_series(rec, "control/command/achieved", t, record.achieved)
+    if record.scenario.wind.active:
+        _send_series(rec, "wind/velocity/east", t, record.wind_east)
+        _send_series(rec, "wind/velocity/north", t, record.wind_north)
     _send_series(rec, "control/goal_term", t, record.goal_term)
     _send_series(rec, "control/damping_term", t, record.damping_term)
 
