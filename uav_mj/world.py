@@ -96,7 +96,9 @@ def build(scenario: Scenario) -> World:
         yaw.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
         yaw.dynprm = [a.lag_s] + [0.0] * 9
     if a.delay_s > 0.0:  # pure transport delay: a ring buffer of past controls in the physics state
-        yaw.delay = a.delay_s
+        # MuJoCo looks the sample up by time; accumulated float time puts t - delay a hair before a sample now and
+        # then, which would hold the previous control one step longer. Half a step less lands between samples.
+        yaw.delay = a.delay_s - 0.5 * scenario.sim.timestep_s
         yaw.nsample = round(a.delay_s / scenario.sim.timestep_s) + 2
     model = spec.compile()
 
