@@ -51,12 +51,13 @@ class World:
         """A fresh dm_control Physics on this model (each environment owns one)."""
         physics = UavPhysics.from_model(DmMjModel(self.model))
         if self.max_turn_rate is not None:
-            physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate)
+            physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate,
+                                  float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]))
         return physics
 
 
 class UavPhysics(dm_mujoco.Physics):
-    turn_limit: tuple[int, float] | None = None  # (yaw dof, max |psi_dot| rad/s)
+    turn_limit: tuple[int, float, float] | None = None  # (yaw dof, max |psi_dot| rad/s, max |psi_ddot| rad/s^2)
 
     def step(self, nstep: int = 1) -> None:
         if self.turn_limit is None:
@@ -64,7 +65,10 @@ class UavPhysics(dm_mujoco.Physics):
             return
         # The bank angle saturates: the turn rate cannot exceed its limit at any physics step (not just at control
         # steps). Clamping qvel is that saturation; forward() refreshes the derived quantities the next step uses.
-        dof, limit = self.turn_limit
+        dof, limit, max_accel = self.turn_limit
+        if abs(self.data.qvel[dof]) + max_accel * self.model.opt.timestep * nstep <= limit:
+            super().step(nstep)  # cannot reach the limit in these steps: no per-step check needed
+            return
         for _ in range(nstep):
             super().step(1)
             rate = self.data.qvel[dof]

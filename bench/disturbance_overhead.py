@@ -1,0 +1,80 @@
+"""Measure P4: what disturbances add to an episode's wall time (target <= 20 %).
+
+`python -m bench.disturbance_overhead [--quick] [--repeats N]`. Flies two_obstacles under expansion_rate clean and
+with every disturbance on at once (mean wind, a gust, Dryden turbulence, shear, yaw lag, delay and turn limit,
+sensor noise, bias, latency and dropout), alternating, best of N, and reports disturbed / clean - 1.
+When bench/measures.py (the bench registry) is present, this registers as measure P4 there too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+
+from controllers.registry import LAWS
+from tasks.registry import TASKS
+from uav_mj.env import make_environment
+from uav_mj.episode import run_episode
+from uav_mj.scenario import Actuator, Gust, Scenario, SensorSpec, Wind
+
+TASK, LAW = "two_obstacles", "expansion_rate"
+QUICK_TIME_LIMIT_S = 500.0
+TARGET = "<=0.2"
+
+
+def disturbed(s: Scenario) -> Scenario:
+    return dataclasses.replace(
+        s, seed=1,
+        wind=Wind(mean=(0.05, 0.1), turbulence="custom", sigma_mps=(0.1, 0.1), length_m=(100.0, 100.0),
+                  shear_per_s=((0.0, 0.0), (1e-4, 0.0)),
+                  gusts=(Gust(start_s=100.0, duration_s=50.0, amplitude=(0.0, 0.2)),)),
+        actuator=Actuator(lag_s=0.3, delay_s=0.1, max_bank_deg=0.2),
+        sensor=dataclasses.replace(s.sensor, bearing_noise_deg=0.05, bearing_bias_deg=0.01, width_noise_deg=0.001,
+                                   latency_s=0.1, dropout_prob=0.05))
+
+
+def overhead(quick: bool = False, repeats: int = 5) -> tuple[float, str]:
+    clean = TASKS[TASK]
+    if quick:
+        clean = dataclasses.replace(clean, sim=dataclasses.replace(clean.sim, time_limit_s=QUICK_TIME_LIMIT_S))
+    law = LAWS[LAW]
+    envs = {name: make_environment(s, law.policy(law.Params())) for name, s in
+            (("clean", clean), ("disturbed", disturbed(clean)))}
+    best = {name: float("inf") for name in envs}
+    rows = {}
+    for _ in range(repeats):  # alternate, so machine load drifts hit both alike
+        for name, env in envs.items():
+            start = time.perf_counter()
+            rows[name] = len(run_episode(env).time)
+            best[name] = min(best[name], time.perf_counter() - start)
+    ratio = best["disturbed"] / best["clean"] - 1.0
+    return ratio, (f"{TASK}/{LAW}: clean {best['clean']:.3f} s ({rows['clean']} rows), all disturbances "
+                   f"{best['disturbed']:.3f} s ({rows['disturbed']} rows), best of {repeats}; per control step "
+                   f"{best['clean'] / rows['clean'] * 1e6:.1f} vs {best['disturbed'] / rows['disturbed'] * 1e6:.1f} us")
+
+
+try:  # the shared bench registry, where it exists
+    from bench.measures import Bench, measure
+
+    @measure("P4", TARGET)
+    def disturbance_overhead(b: Bench) -> tuple[float, str]:
+        return overhead(quick=b.quick, repeats=b.repeats)
+except ImportError:
+    pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m bench.disturbance_overhead", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help=f"first {QUICK_TIME_LIMIT_S:g} s of the episode")
+    p.add_argument("--repeats", type=int, default=5)
+    args = p.parse_args(argv)
+    value, explanation = overhead(args.quick, max(1, args.repeats))
+    print(f"P4 {value:.3g} {TARGET}")
+    print(f"# {'met' if value <= float(TARGET[2:]) else 'NOT met'}: {explanation}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
