@@ -7,6 +7,7 @@ import resource
 import sys
 import time
 
+import bench.disturbance_overhead  # noqa: F401  (registers P4)
 from bench.measures import MEASURES, Bench
 
 

@@ -1,9 +1,9 @@
 """Measure P4: what disturbances add to an episode's wall time (target <= 20 %).
 
-`python -m bench.disturbance_overhead [--quick] [--repeats N]`. Flies two_obstacles under expansion_rate clean and
-with every disturbance on at once (mean wind, a gust, Dryden turbulence, shear, yaw lag, delay and turn limit,
-sensor noise, bias, latency and dropout), alternating, best of N, and reports disturbed / clean - 1.
-When bench/measures.py (the bench registry) is present, this registers as measure P4 there too.
+Registered with `python -m bench` (imported by bench/__main__.py); alone: `python -m bench.disturbance_overhead
+[--quick] [--repeats N]`. Flies the bench's episode (two_obstacles, expansion_rate) clean and with every disturbance
+on at once (mean wind, a gust, Dryden turbulence, shear, yaw lag, delay and turn limit, sensor noise, bias, latency
+and dropout), alternating, best of N, and reports disturbed / clean - 1.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import dataclasses
 import sys
 import time
 
+from bench.measures import Bench, measure
 from controllers.registry import LAWS
 from tasks.registry import TASKS
 from uav_mj.env import make_environment
@@ -24,13 +25,15 @@ QUICK_TIME_LIMIT_S = 500.0
 TARGET = "<=0.2"
 
 
-def disturbed(s: Scenario) -> Scenario:
+def disturbed(s: Scenario, max_bank_deg: float = 30.0) -> Scenario:
+    """Every disturbance on. The default bank limit is a fixed wing's 30 deg, which never binds at 0.9 m/s; 0.2 deg
+    binds most of the episode (the lag and delay make the damping loop ride it): the per-physics-step worst case."""
     return dataclasses.replace(
         s, seed=1,
         wind=Wind(mean=(0.05, 0.1), turbulence="custom", sigma_mps=(0.1, 0.1), length_m=(100.0, 100.0),
                   shear_per_s=((0.0, 0.0), (1e-4, 0.0)),
                   gusts=(Gust(start_s=100.0, duration_s=50.0, amplitude=(0.0, 0.2)),)),
-        actuator=Actuator(lag_s=0.3, delay_s=0.1, max_bank_deg=0.2),
+        actuator=Actuator(lag_s=0.3, delay_s=0.1, max_bank_deg=max_bank_deg),
         sensor=dataclasses.replace(s.sensor, bearing_noise_deg=0.05, bearing_bias_deg=0.01, width_noise_deg=0.001,
                                    latency_s=0.1, dropout_prob=0.05))
 
@@ -41,28 +44,30 @@ def overhead(quick: bool = False, repeats: int = 5) -> tuple[float, str]:
         clean = dataclasses.replace(clean, sim=dataclasses.replace(clean.sim, time_limit_s=QUICK_TIME_LIMIT_S))
     law = LAWS[LAW]
     envs = {name: make_environment(s, law.policy(law.Params())) for name, s in
-            (("clean", clean), ("disturbed", disturbed(clean)))}
+            (("clean", clean), ("disturbed", disturbed(clean)), ("binding", disturbed(clean, 0.2)))}
     best = {name: float("inf") for name in envs}
+    best_wall = dict(best)
     rows = {}
     for _ in range(repeats):  # alternate, so machine load drifts hit both alike
         for name, env in envs.items():
-            start = time.perf_counter()
+            cpu, wall = time.process_time(), time.perf_counter()
             rows[name] = len(run_episode(env).time)
-            best[name] = min(best[name], time.perf_counter() - start)
+            best[name] = min(best[name], time.process_time() - cpu)
+            best_wall[name] = min(best_wall[name], time.perf_counter() - wall)
+    # The episode is single-threaded, so on an idle machine its CPU time is its wall time; on a shared one the CPU
+    # time is the stable measure of the same work, and the ratio is taken from it. Wall times are shown beside.
     ratio = best["disturbed"] / best["clean"] - 1.0
-    return ratio, (f"{TASK}/{LAW}: clean {best['clean']:.3f} s ({rows['clean']} rows), all disturbances "
-                   f"{best['disturbed']:.3f} s ({rows['disturbed']} rows), best of {repeats}; per control step "
-                   f"{best['clean'] / rows['clean'] * 1e6:.1f} vs {best['disturbed'] / rows['disturbed'] * 1e6:.1f} us")
+    return ratio, (f"{TASK}/{LAW}, {rows['clean']} control steps: clean {best['clean']:.3f} s CPU "
+                   f"({best_wall['clean']:.3f} s wall), all disturbances {best['disturbed']:.3f} s CPU "
+                   f"({best_wall['disturbed']:.3f} s wall, ratio {best_wall['disturbed'] / best_wall['clean']:.2f}), "
+                   f"best of {repeats}; per control step {best['clean'] / rows['clean'] * 1e6:.1f} vs "
+                   f"{best['disturbed'] / rows['disturbed'] * 1e6:.1f} us; with a 0.2 deg bank limit that binds "
+                   f"(per-physics-step clamp): {best['binding'] / best['clean'] - 1.0:+.0%}")
 
 
-try:  # the shared bench registry, where it exists
-    from bench.measures import Bench, measure
-
-    @measure("P4", TARGET)
-    def disturbance_overhead(b: Bench) -> tuple[float, str]:
-        return overhead(quick=b.quick, repeats=b.repeats)
-except ImportError:
-    pass
+@measure("P4", TARGET)
+def disturbance_overhead(b: Bench) -> tuple[float, str]:
+    return overhead(quick=b.quick, repeats=b.repeats)
 
 
 def main(argv: list[str] | None = None) -> int:

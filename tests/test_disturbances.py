@@ -56,7 +56,8 @@ def test_shear_and_gust_add_to_the_mean():
                                               gusts=(Gust(start_s=5.0, duration_s=4.0, amplitude=(0.0, 2.0),
                                                           shape="step"),)))
     rec = fly(s, law=None)
-    gust = np.where((rec.time >= 5.0) & (rec.time < 9.0), 2.0, 0.0)
+    t = np.arange(len(rec.time)) * s.sim.control_period_s   # gusts run on the control clock k * period
+    gust = np.where((t >= 5.0) & (t < 9.0), 2.0, 0.0)
     ok = np.isfinite(rec.wind_north)
     np.testing.assert_allclose(rec.wind_north[ok], (0.001 * rec.xy[:, 0] + gust)[ok], rtol=1e-12, atol=1e-12)
 

@@ -2,8 +2,8 @@
 
 Order per frame: the reading from `latency` control periods ago is taken (nothing is visible before the first one
 arrives), then each visible obstacle is dropped with `dropout_prob`, then bias and noise are added to bearing and
-width (width clipped to [0, pi]). Every source has its own stream (randomness.py) and draws one number per obstacle
-per frame whether or not it is used, so each realisation is aligned with time and independent of the others.
+width (width clipped to [0, pi]). Every source that is on has its own stream (randomness.py) and draws one number
+per obstacle per frame, visible or not, so each realisation is aligned with time and independent of the others.
 Truth fields stay exact. The size-prior error is static and lives in the task (it scales the assumed radii).
 """
 
@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import replace
 
 import numpy as np
 
@@ -37,20 +36,55 @@ class SensorErrors:
 
     def reset(self, seed: int) -> None:
         self._queue.clear()
-        self._rng = {name: stream(seed, name) for name in ("bearing_noise", "width_noise", "dropout")}
+        # Only the sources that are on draw; each has its own stream, so that never shifts another's numbers.
+        self._draws = tuple(_Draws(stream(seed, name), kind, self._n) if on else None for name, kind, on in (
+            ("bearing_noise", "normal", self._bearing[1] > 0.0), ("width_noise", "normal", self._width[1] > 0.0),
+            ("dropout", "uniform", self._dropout > 0.0)))
 
     def apply(self, truth: SensorReading) -> SensorReading:
-        self._queue.append(truth)
-        old = self._queue.popleft() if len(self._queue) > self._lag else None
-        zb = self._rng["bearing_noise"].standard_normal(self._n)
-        zw = self._rng["width_noise"].standard_normal(self._n)
-        kept = self._rng["dropout"].random(self._n) >= self._dropout
-        if old is None:  # the first measurement is still in the pipeline
-            visible = np.zeros(self._n, dtype=bool)
-            return replace(truth, visible=visible, bearing=np.zeros(self._n), width=np.zeros(self._n))
-        visible = old.visible & kept
-        bearing = wrap_angle(old.bearing + self._bearing[0] + self._bearing[1] * zb)
-        width = np.clip(old.width + self._width[0] + self._width[1] * zw, 0.0, math.pi)
+        zb, zw, u = (None if d is None else d.next() for d in self._draws)
+        queue = self._queue
+        queue.append(truth)
+        if len(queue) <= self._lag:  # the first measurement is still in the pipeline
+            zero = np.zeros(self._n)
+            return SensorReading(zero.astype(bool), zero, zero, truth.true_distance, truth.true_bearing,
+                                 truth.true_width, truth.true_width_rate)
+        old = queue.popleft()
+        visible = old.visible if u is None else old.visible & (u >= self._dropout)
+        bearing, width = old.bearing, old.width
+        (b_bias, b_std), (w_bias, w_std) = self._bearing, self._width
+        if zb is not None:
+            bearing = bearing + (b_bias + b_std * zb)
+        elif b_bias != 0.0:
+            bearing = bearing + b_bias
+        if bearing is not old.bearing and np.abs(bearing).max() >= math.pi:  # rare: only near the +-pi seam
+            bearing = wrap_angle(bearing)
+        if zw is not None:
+            width = np.minimum(np.maximum(width + (w_bias + w_std * zw), 0.0), math.pi)
+        elif w_bias != 0.0:
+            width = np.minimum(np.maximum(width + w_bias, 0.0), math.pi)
+        if visible is not old.visible or bearing is not old.bearing:
+            bearing = np.where(visible, bearing, 0.0)   # 0 where not visible, as the ideal camera reports
+        if visible is not old.visible or width is not old.width:
+            width = np.where(visible, width, 0.0)
         # Measurements from the past, truth of the present (metrics and the viewer compare the two).
-        return replace(truth, visible=visible, bearing=np.where(visible, bearing, 0.0),
-                       width=np.where(visible, width, 0.0))
+        return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
+                             truth.true_width_rate)
+
+
+class _Draws:
+    """One stream's numbers, n per frame, drawn in blocks (the same numbers as one draw per frame, cheaper)."""
+
+    BLOCK = 1024
+
+    def __init__(self, rng: np.random.Generator, kind: str, n: int) -> None:
+        self._rng, self._kind, self._n = rng, kind, n
+        self._block, self._i = np.zeros((0, n)), 0
+
+    def next(self) -> np.ndarray:
+        if self._i == len(self._block):
+            size = (self.BLOCK, self._n)
+            self._block = self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size)
+            self._i = 0
+        self._i += 1
+        return self._block[self._i - 1]

@@ -64,6 +64,7 @@ class UavTask(control.Task):
         period = scenario.sim.control_period_s
         # Disturbances exist only when configured, so an undisturbed episode runs exactly the code it always did.
         self._wind = WindField(scenario.wind, scenario.uav.speed, period) if scenario.wind.active else None
+        self._period, self._airspeed = period, scenario.uav.speed
         self._errors = (SensorErrors(scenario.sensor, self._n, period)
                         if sensor_errors_active(scenario.sensor) else None)
         self._safety_distance = world.obstacle_radius + scenario.uav.safety_radius
@@ -97,7 +98,8 @@ class UavTask(control.Task):
         self.wind_velocity = (0.0, 0.0)
         if self._wind is not None:
             self._wind.reset(self.scenario.seed)
-            self._apply_wind(physics)  # start in equilibrium with the air mass: ground velocity = air + wind
+            self._apply_wind(physics, float(heading), np.asarray(u.start, dtype=float))
+            # Start in equilibrium with the air mass: ground velocity = air velocity + wind.
             physics.data.qvel[w.dof_adr[:2]] += self.wind_velocity
         if self._errors is not None:
             self._errors.reset(self.scenario.seed)
@@ -125,16 +127,16 @@ class UavTask(control.Task):
         self.achieved = float("nan")
         self._turn_rate_before = float(physics.data.qvel[self.world.dof_adr[2]])
         if self._wind is not None:
-            self._apply_wind(physics)
+            self._apply_wind(physics, float(self.observation.heading), self.position)
 
-    def _apply_wind(self, physics) -> None:
+    def _apply_wind(self, physics, heading: float, position: np.ndarray) -> None:
         """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
         w = self.world
-        heading = float(physics.data.qpos[w.qpos_adr[2]])
-        wx, wy = self._wind.velocity(self._k, float(physics.data.time), physics.data.qpos[w.qpos_adr[:2]], heading)
-        c, s = np.cos(heading), np.sin(heading)
-        physics.data.ctrl[w.actuator_airspeed] = self.scenario.uav.speed + c * wx + s * wy
-        physics.data.ctrl[w.actuator_sideslip] = -s * wx + c * wy
+        wx, wy = self._wind.velocity(self._k, self._k * self._period, position, heading)
+        c, s = math.cos(heading), math.sin(heading)
+        ctrl = physics.data.ctrl
+        ctrl[w.actuator_airspeed] = self._airspeed + c * wx + s * wy
+        ctrl[w.actuator_sideslip] = -s * wx + c * wy
         self.wind_velocity = (wx, wy)
 
     def after_step(self, physics) -> None:

@@ -48,7 +48,7 @@ class WindField:
     def __init__(self, wind: Wind, airspeed: float, control_period_s: float) -> None:
         self.wind = wind
         self._mean = (float(wind.mean[0]), float(wind.mean[1]))
-        self._shear = None if wind.shear_per_s is None else np.asarray(wind.shear_per_s, dtype=float)
+        self._shear = None if wind.shear_per_s is None else tuple(tuple(map(float, r)) for r in wind.shear_per_s)
         self._turbulence = turbulence_params(wind)
         self._ds = airspeed * control_period_s
         self._dryden: Dryden | None = None
@@ -73,8 +73,9 @@ class WindField:
         """World-frame horizontal wind (m/s) at control step k, time t, at `position`, for a UAV heading `heading`."""
         wx, wy = self._mean
         if self._shear is not None:
-            g = self._shear @ np.asarray(position, dtype=float)
-            wx, wy = wx + g[0], wy + g[1]
+            (a, b), (c, d) = self._shear
+            x, y = float(position[0]), float(position[1])
+            wx, wy = wx + a * x + b * y, wy + c * x + d * y
         for gust in self.wind.gusts:
             gx, gy = gust_velocity(gust, t)
             wx, wy = wx + gx, wy + gy

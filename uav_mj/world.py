@@ -63,18 +63,25 @@ class UavPhysics(dm_mujoco.Physics):
         if self.turn_limit is None:
             super().step(nstep)
             return
-        # The bank angle saturates: the turn rate cannot exceed its limit at any physics step (not just at control
-        # steps). Clamping qvel is that saturation; forward() refreshes the derived quantities the next step uses.
         dof, limit, max_accel = self.turn_limit
-        if abs(self.data.qvel[dof]) + max_accel * self.model.opt.timestep * nstep <= limit:
+        m, d = self.model.ptr, self.data.ptr
+        if abs(d.qvel[dof]) + max_accel * m.opt.timestep * nstep <= limit:
             super().step(nstep)  # cannot reach the limit in these steps: no per-step check needed
             return
-        for _ in range(nstep):
-            super().step(1)
-            rate = self.data.qvel[dof]
-            if abs(rate) > limit:
-                self.data.qvel[dof] = math.copysign(limit, rate)
-                self.forward()
+        # The bank angle saturates: the turn rate cannot exceed its limit at any physics step (not only at control
+        # steps). The clamp sits between MuJoCo's two half-steps, so the next step's velocity-dependent quantities
+        # (mj_step1) are computed from the clamped rate, as after any other step.
+        with self.check_invalid_state():
+            for _ in range(nstep):
+                if self.legacy_step:   # dm_control's convention: mj_step1 has already run for this state
+                    mujoco.mj_step2(m, d)
+                else:
+                    mujoco.mj_step(m, d)
+                rate = d.qvel[dof]
+                if abs(rate) > limit:
+                    d.qvel[dof] = math.copysign(limit, rate)
+                if self.legacy_step:
+                    mujoco.mj_step1(m, d)
 
     def after_reset(self) -> None:
         # dm_control's default runs mj_forward with actuation disabled, which leaves the servos' actuator velocity
