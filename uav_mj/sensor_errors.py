@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Callable
 
 import numpy as np
 
@@ -37,12 +38,15 @@ class SensorErrors:
     def reset(self, seed: int) -> None:
         self._queue.clear()
         # Only the sources that are on draw; each has its own stream, so that never shifts another's numbers.
-        self._draws = tuple(_Draws(stream(seed, name), kind, self._n) if on else None for name, kind, on in (
-            ("bearing_noise", "normal", self._bearing[1] > 0.0), ("width_noise", "normal", self._width[1] > 0.0),
-            ("dropout", "uniform", self._dropout > 0.0)))
+        (b_bias, b_std), (w_bias, w_std), p = self._bearing, self._width, self._dropout
+        # Each block is turned into what a frame needs (bias + std * z, or the kept mask) once, not per frame.
+        self._draws = tuple(_Draws(stream(seed, name), kind, self._n, f) if on else None for name, kind, on, f in (
+            ("bearing_noise", "normal", b_std > 0.0, lambda z: b_bias + b_std * z),
+            ("width_noise", "normal", w_std > 0.0, lambda z: w_bias + w_std * z),
+            ("dropout", "uniform", p > 0.0, lambda u: u >= p)))
 
     def apply(self, truth: SensorReading) -> SensorReading:
-        zb, zw, u = (None if d is None else d.next() for d in self._draws)
+        eb, ew, kept = (None if d is None else d.next() for d in self._draws)
         queue = self._queue
         queue.append(truth)
         if len(queue) <= self._lag:  # the first measurement is still in the pipeline
@@ -50,17 +54,17 @@ class SensorErrors:
             return SensorReading(zero.astype(bool), zero, zero, truth.true_distance, truth.true_bearing,
                                  truth.true_width, truth.true_width_rate)
         old = queue.popleft()
-        visible = old.visible if u is None else old.visible & (u >= self._dropout)
+        visible = old.visible if kept is None else old.visible & kept
         bearing, width = old.bearing, old.width
-        (b_bias, b_std), (w_bias, w_std) = self._bearing, self._width
-        if zb is not None:
-            bearing = bearing + (b_bias + b_std * zb)
+        b_bias, w_bias = self._bearing[0], self._width[0]
+        if eb is not None:
+            bearing = bearing + eb
         elif b_bias != 0.0:
             bearing = bearing + b_bias
         if bearing is not old.bearing and np.abs(bearing).max() >= math.pi:  # rare: only near the +-pi seam
             bearing = wrap_angle(bearing)
-        if zw is not None:
-            width = np.minimum(np.maximum(width + (w_bias + w_std * zw), 0.0), math.pi)
+        if ew is not None:
+            width = np.minimum(np.maximum(width + ew, 0.0), math.pi)
         elif w_bias != 0.0:
             width = np.minimum(np.maximum(width + w_bias, 0.0), math.pi)
         if visible is not old.visible or bearing is not old.bearing:
@@ -77,14 +81,16 @@ class _Draws:
 
     BLOCK = 1024
 
-    def __init__(self, rng: np.random.Generator, kind: str, n: int) -> None:
-        self._rng, self._kind, self._n = rng, kind, n
+    def __init__(self, rng: np.random.Generator, kind: str, n: int,
+                 transform: Callable[[np.ndarray], np.ndarray]) -> None:
+        self._rng, self._kind, self._n, self._transform = rng, kind, n, transform
         self._block, self._i = np.zeros((0, n)), 0
 
     def next(self) -> np.ndarray:
         if self._i == len(self._block):
             size = (self.BLOCK, self._n)
-            self._block = self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size)
+            draws = self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size)
+            self._block = self._transform(draws)
             self._i = 0
         self._i += 1
         return self._block[self._i - 1]
