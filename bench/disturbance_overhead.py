@@ -3,7 +3,7 @@
 Registered with `python -m bench` (imported by bench/__main__.py); alone: `python -m bench.disturbance_overhead
 [--quick] [--repeats N]`. Flies the bench's episode (two_obstacles, expansion_rate) clean and with every disturbance
 on at once (mean wind, a gust, Dryden turbulence, shear, yaw lag, delay and turn limit, sensor noise, bias, latency
-and dropout), alternating, best of N, and reports disturbed / clean - 1.
+and dropout), alternating, best of N, and reports disturbed / clean - 1 of the CPU time per control step.
 """
 
 from __future__ import annotations
@@ -54,15 +54,17 @@ def overhead(quick: bool = False, repeats: int = 5) -> tuple[float, str]:
             rows[name] = len(run_episode(env).time)
             best[name] = min(best[name], time.process_time() - cpu)
             best_wall[name] = min(best_wall[name], time.perf_counter() - wall)
-    # The episode is single-threaded, so on an idle machine its CPU time is its wall time; on a shared one the CPU
-    # time is the stable measure of the same work, and the ratio is taken from it. Wall times are shown beside.
-    ratio = best["disturbed"] / best["clean"] - 1.0
-    return ratio, (f"{TASK}/{LAW}, {rows['clean']} control steps: clean {best['clean']:.3f} s CPU "
-                   f"({best_wall['clean']:.3f} s wall), all disturbances {best['disturbed']:.3f} s CPU "
-                   f"({best_wall['disturbed']:.3f} s wall, ratio {best_wall['disturbed'] / best_wall['clean']:.2f}), "
-                   f"best of {repeats}; per control step {best['clean'] / rows['clean'] * 1e6:.1f} vs "
-                   f"{best['disturbed'] / rows['disturbed'] * 1e6:.1f} us; with a 0.2 deg bank limit that binds "
-                   f"(per-physics-step clamp): {best['binding'] / best['clean'] - 1.0:+.0%}")
+    # Per control step: the disturbed episodes fly other paths and may end earlier or later. The episode is
+    # single-threaded, so on an idle machine its CPU time is its wall time; on a shared one CPU time is the stable
+    # measure of the same work, and the ratio is taken from it. Wall times are shown beside.
+    per = {name: best[name] / rows[name] for name in envs}
+    per_wall = {name: best_wall[name] / rows[name] for name in envs}
+    ratio = per["disturbed"] / per["clean"] - 1.0
+    return ratio, (f"{TASK}/{LAW}: per control step clean {per['clean'] * 1e6:.1f} us CPU "
+                   f"({per_wall['clean'] * 1e6:.1f} us wall, {rows['clean']} steps), all disturbances "
+                   f"{per['disturbed'] * 1e6:.1f} us CPU ({per_wall['disturbed'] * 1e6:.1f} us wall, "
+                   f"{rows['disturbed']} steps), best of {repeats}; with a 0.2 deg bank limit that binds "
+                   f"(per-physics-step clamp): {per['binding'] / per['clean'] - 1.0:+.0%}")
 
 
 @measure("P4", TARGET)
