@@ -4,6 +4,10 @@ Action: the yaw angular acceleration command psi_ddot (rad/s^2), clipped to the 
 wraps a steering policy, an empty action and the policy computes psi_ddot from the latest observation. Both run the
 same code below, so the wrapped and the open environment cannot drift apart.
 
+Disturbances (only when the scenario configures them): the wind is added, in the body frame, to the airspeed and
+sideslip servo targets each control step (uav_mj/wind.py); sensor errors act on the camera's reading before the
+estimator and the observation (uav_mj/sensor_errors.py); the yaw actuator chain lives in the model (world.py).
+
 Termination: goal reached or collision (discount 0); the time limit is the Environment's (discount 1). A diverged
 state raises dm_control's `PhysicsError` (MuJoCo's warning counters are checked after every control step; the model
 disables MuJoCo's silent auto-reset), which the episode loop reports as the outcome `physics_error`.
