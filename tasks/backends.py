@@ -1,0 +1,59 @@
+"""Where campaign episodes run: in this process, on a local process pool, or on Ray. Each yields finished results
+as they complete (any order); the caller appends them to the table. All go through `campaign_episode.run_configs`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any, Iterator
+
+from tasks.campaign_episode import run_configs
+from uav_mj.errors import InputError
+
+BACKENDS = ("local", "ray")
+
+
+def _chunks(configs: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
+    return [configs[i:i + size] for i in range(0, len(configs), size)]
+
+
+def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str,
+              chunk: int = 1) -> Iterator[dict[str, Any]]:
+    if workers == 1:
+        for c in configs:
+            yield from run_configs([c], record, record_dir)
+        return
+    # forkserver: workers start from a clean interpreter, never a fork of a process holding MuJoCo/GL state.
+    ctx = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending = {pool.submit(run_configs, part, record, record_dir) for part in _chunks(configs, chunk)}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield from future.result()
+
+
+def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str, address: str | None,
+            chunk: int = 1) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--backend ray needs the ray extra: pip install -e '.[ray]'") from None
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_configs)
+        pending = [remote.remote(part, record, record_dir) for part in _chunks(configs, chunk)]
+        while pending:
+            finished, pending = ray.wait(pending, num_returns=1)
+            for ref in finished:
+                yield from ray.get(ref)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,80 @@
+"""One campaign episode: configuration dict in, results-table row out. Every backend calls only `run_configs`.
+
+`run_configs` takes a list so a batched engine (uav_mj.batch) can take over whole chunks later without touching the
+backends; today it flies them one after another with the one episode loop.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.registry import get_law, parse_params
+from tasks.campaign_spec import build_scenario
+from uav_mj.env import make_environment
+from uav_mj.episode import run_episode
+from uav_mj.metrics import evaluate
+from uav_mj.record import EpisodeRecord
+from uav_mj.task import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
+
+RECORD_MODES = ("none", "failures", "all")
+
+METRIC_COLUMNS = (
+    "outcome", "success", "collision", "timeout", "physics_error", "safety_violated",
+    "time_s", "time_to_goal_s", "path_length_m", "straight_line_m", "path_excess_m", "path_excess_ratio",
+    "max_heading_deviation_deg", "heading_effort_rad2_s3", "n_obstacles", "min_distance_m", "min_clearance_m",
+    "recording",
+)
+
+
+def _law_params(config: dict[str, Any]) -> Any:
+    law = get_law(config["law"])
+    return law, parse_params(law, [f"{k}={str(v).lower() if isinstance(v, bool) else v}"
+                                   for k, v in config["law_params"].items() if v is not None])
+
+
+def fly(config: dict[str, Any]) -> EpisodeRecord:
+    law, params = _law_params(config)
+    return run_episode(make_environment(build_scenario(config), law.policy(params)))
+
+
+def metrics_row(record: EpisodeRecord) -> dict[str, Any]:
+    m = evaluate(record)
+    s = record.scenario
+    clearance = [o.min_clearance_m for o in m.obstacles]
+    distance = [o.min_distance_m for o in m.obstacles]
+    straight = s.straight_line_m
+    return {
+        "outcome": m.outcome, "success": m.outcome == REACHED_GOAL, "collision": m.outcome == COLLISION,
+        "timeout": m.outcome == TIMEOUT, "physics_error": m.outcome == PHYSICS_ERROR,
+        "safety_violated": m.safety_violated, "time_s": m.time_s,
+        "time_to_goal_s": m.time_s if m.outcome == REACHED_GOAL else math.nan,
+        "path_length_m": m.path_length_m, "straight_line_m": straight,
+        "path_excess_m": m.path_length_m - straight if m.outcome == REACHED_GOAL else math.nan,
+        "path_excess_ratio": m.path_length_m / straight - 1.0 if m.outcome == REACHED_GOAL else math.nan,
+        "max_heading_deviation_deg": m.max_heading_deviation_deg,
+        "heading_effort_rad2_s3": m.heading_effort_rad2_s3, "n_obstacles": len(s.obstacles),
+        "min_distance_m": float(np.min(distance)) if distance else math.nan,
+        "min_clearance_m": float(np.min(clearance)) if clearance else math.nan,
+    }
+
+
+def run_config(config: dict[str, Any], record: str = "none", record_dir: str | None = None) -> dict[str, Any]:
+    law, params = _law_params(config)
+    episode = run_episode(make_environment(build_scenario(config), law.policy(params)))
+    row = metrics_row(episode)
+    row["recording"] = ""
+    if record == "all" or (record == "failures" and not row["success"]):
+        from uav_mj.recording import save_recording
+
+        path = Path(record_dir or "logs") / f"{config['generator']}_{config['law']}_{config['id']}.rrd"
+        row["recording"] = str(save_recording(episode, path, controller=law.name, params=config["law_params"]))
+    return {"config": config, "metrics": row}
+
+
+def run_configs(configs: list[dict[str, Any]], record: str = "none",
+                record_dir: str | None = None) -> list[dict[str, Any]]:
+    return [run_config(c, record, record_dir) for c in configs]

@@ -1,0 +1,250 @@
+"""Campaign files: laws x generators (with parameter sweeps) x disturbance levels x seeds, strictly validated.
+
+```toml
+name = "default"                       # names the results table
+laws = ["expansion_rate", "angular_width", "distance"]
+seeds = 8                              # seeds seed_start .. seed_start + seeds - 1
+seed_start = 0
+
+[law_params.angular_width]             # optional, per law: like tasks.run --param
+c5_variant = "arctan"
+
+[[generators]]
+kind = "random_field"                  # tasks/generators.py
+label = "field"                        # optional (default: kind)
+[generators.params]
+density_per_km2 = [50.0, 100.0, 200.0] # a list sweeps: one case per value (cartesian product over lists)
+
+[levels.nominal]                       # disturbance levels: overrides of scenario sections (default: one empty
+[levels.low_authority.actuator]        # level "nominal"); any section a scenario file accepts
+max_yaw_accel = 0.5
+```
+
+`expand(spec)` gives every episode's full configuration (a JSON-able dict) and `episode_id` its stable key: the first
+16 hex digits of SHA-256 over the canonical JSON. Every law sees the same generated scenario for a seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from controllers.registry import get_law, params_as_dict, parse_params
+from tasks.generators import generate, get_generator, make_params, params_dict
+from uav_mj.errors import InputError, ValidationError, unknown_key
+from uav_mj.scenario import NAME_PATTERN, Scenario, scenario_from_dict
+
+MAX_EPISODES = 1_000_000
+
+
+@dataclass(frozen=True)
+class GeneratorEntry:
+    kind: str
+    label: str
+    sweep: tuple[tuple[str, tuple[Any, ...]], ...]   # (param, values); a scalar is a 1-value sweep
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    name: str
+    laws: tuple[str, ...]
+    law_params: dict[str, dict[str, Any]]            # law -> full params (defaults filled)
+    generators: tuple[GeneratorEntry, ...]
+    levels: dict[str, dict[str, dict[str, Any]]]     # level -> section -> key -> value
+    seeds: tuple[int, ...]
+
+
+def _name(where: str, value: object) -> str:
+    if not isinstance(value, str) or not NAME_PATTERN.match(value):
+        raise ValidationError(where, value, "must be a non-empty name of letters, digits, '_', '.', '-'")
+    return value
+
+
+def _int(where: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValidationError(where, value, f"must be an integer >= {minimum}")
+    return value
+
+
+def _table(where: str, value: object) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ValidationError(where, value, f"must be a table ([{where}])")
+    return value
+
+
+def _strict(where: str, data: dict[str, Any], allowed: set[str]) -> None:
+    for key in data:
+        if key not in allowed:
+            raise unknown_key(where, key, allowed)
+
+
+TOP_KEYS = {"name", "laws", "seeds", "seed_start", "law_params", "generators", "levels"}
+
+
+def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
+    _strict("", data, TOP_KEYS)
+    name = _name("name", data.get("name", "campaign"))
+    laws_raw = data.get("laws", ["expansion_rate", "angular_width", "distance"])
+    if not isinstance(laws_raw, list) or not laws_raw:
+        raise ValidationError("laws", laws_raw, "must be a non-empty array of law names")
+    laws = tuple(get_law(_name(f"laws[{i}]", v)).name for i, v in enumerate(laws_raw))
+    if len(set(laws)) != len(laws):
+        raise ValidationError("laws", laws_raw, "must not repeat a law")
+    n = _int("seeds", data.get("seeds", 8), 1)
+    start = _int("seed_start", data.get("seed_start", 0), 0)
+
+    overrides = _table("law_params", data.get("law_params", {}))
+    law_params = {}
+    for law_name, values in overrides.items():
+        if law_name not in laws:
+            raise ValidationError(f"law_params.{law_name}", law_name, "must be one of laws = " + ", ".join(laws))
+    for law_name in laws:
+        values = _table(f"law_params.{law_name}", overrides.get(law_name, {}))
+        law = get_law(law_name)
+        try:
+            params = parse_params(law, [f"{k}={str(v).lower() if isinstance(v, bool) else v}"
+                                        for k, v in values.items()])
+        except ValidationError as exc:
+            raise ValidationError(f"law_params.{law_name}.{exc.field.removeprefix('param ')}", exc.value,
+                                  exc.allowed) from None
+        law_params[law_name] = params_as_dict(params)
+
+    gens_raw = data.get("generators", [{"kind": "random_field"}])
+    if not isinstance(gens_raw, list) or not gens_raw:
+        raise ValidationError("generators", gens_raw, "must be a non-empty array of tables ([[generators]])")
+    generators = []
+    for i, g in enumerate(gens_raw):
+        where = f"generators[{i}]"
+        g = _table(where, g)
+        _strict(where, g, {"kind", "label", "params"})
+        if "kind" not in g:
+            raise ValidationError(f"{where}.kind", None, "required: a generator kind")
+        kind = get_generator(_name(f"{where}.kind", g["kind"])).name
+        label = _name(f"{where}.label", g.get("label", kind))
+        params = _table(f"{where}.params", g.get("params", {}))
+        sweep = []
+        for key, value in params.items():
+            values = value if isinstance(value, list) else [value]
+            if not values:
+                raise ValidationError(f"{where}.params.{key}", value, "a sweep needs at least one value")
+            for v in values:  # type- and range-check every value of the sweep on its own
+                make_params(kind, {key: v}, f"{where}.params")
+            sweep.append((key, tuple(values)))
+        entry = GeneratorEntry(kind, label, tuple(sweep))
+        for combo in _combos(entry):   # and every combination together (rules across fields)
+            make_params(kind, combo, f"{where}.params")
+        generators.append(entry)
+    labels = [g.label for g in generators]
+    if len(set(labels)) != len(labels):
+        raise ValidationError("generators", labels, "labels must be unique (set label = ...)")
+
+    levels_raw = _table("levels", data.get("levels", {"nominal": {}}))
+    if not levels_raw:
+        raise ValidationError("levels", levels_raw, "must hold at least one level (an empty [levels.nominal])")
+    levels = {}
+    probe = generate("head_on", {}, 0)
+    for level, sections in levels_raw.items():
+        _name(f"levels.{level}", level)
+        sections = _table(f"levels.{level}", sections)
+        for section, values in sections.items():
+            _table(f"levels.{level}.{section}", values)
+        try:
+            apply_overrides(probe, sections, seed=0)
+        except ValidationError as exc:
+            raise ValidationError(f"levels.{level}.{exc.field}", exc.value, exc.allowed) from None
+        levels[level] = sections
+    total = len(laws) * n * len(levels) * sum(len(_combos(g)) for g in generators)
+    if total > MAX_EPISODES:
+        raise ValidationError("seeds", n, f"the campaign would have {total} episodes (limit {MAX_EPISODES})")
+    return CampaignSpec(name, laws, law_params, tuple(generators), levels, tuple(range(start, start + n)))
+
+
+def load_spec(path: str | Path) -> CampaignSpec:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"campaign file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"campaign file {str(path)!r} cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"campaign file {str(path)!r} is not valid TOML: {exc}") from None
+    data.setdefault("name", path.stem)
+    try:
+        return spec_from_dict(data)
+    except ValidationError as exc:
+        raise ValidationError(exc.field, exc.value, f"{exc.allowed} (in {path})") from None
+
+
+def _combos(g: GeneratorEntry) -> list[dict[str, Any]]:
+    keys = [k for k, _ in g.sweep]
+    return [dict(zip(keys, values)) for values in itertools.product(*(v for _, v in g.sweep))]
+
+
+# ------------------------------------------------------------------------------------------------- scenarios
+
+def scenario_to_dict(s: Scenario) -> dict[str, Any]:
+    """The TOML-shaped dict of a scenario (None values dropped), so `scenario_from_dict` rebuilds it."""
+    def clean(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items() if x is not None}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    return clean(dataclasses.asdict(s))
+
+
+def apply_overrides(s: Scenario, sections: dict[str, dict[str, Any]], seed: int) -> Scenario:
+    """A disturbance level applied to a generated scenario; the episode seed goes to the scenario when it has one."""
+    data = scenario_to_dict(s)
+    for section, values in sections.items():
+        if section in ("name", "obstacles", "goal"):
+            raise ValidationError(section, section, "a level may override only settings sections, not the geometry")
+        base = data.get(section, {})
+        if not isinstance(base, dict):
+            raise ValidationError(section, values, "is not a settings section of a scenario")
+        data[section] = {**base, **values}
+    if "seed" in {f.name for f in dataclasses.fields(Scenario)}:
+        data["seed"] = seed
+    return scenario_from_dict(data)
+
+
+# ------------------------------------------------------------------------------------------------- episodes
+
+def episode_id(config: dict[str, Any]) -> str:
+    text = json.dumps(config, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
+    """Every episode's full configuration, in a stable order: generator, case, level, seed, law."""
+    out = []
+    for g in spec.generators:
+        for combo in _combos(g):
+            full = params_dict(make_params(g.kind, combo))
+            for level, sections in spec.levels.items():
+                for seed in spec.seeds:
+                    for law in spec.laws:
+                        config = {"generator": g.label, "kind": g.kind, "gen": full, "swept": sorted(combo),
+                                  "level": level, "overrides": sections, "seed": seed, "law": law,
+                                  "law_params": spec.law_params[law]}
+                        config["id"] = episode_id(config)
+                        out.append(config)
+    return out
+
+
+def build_scenario(config: dict[str, Any]) -> Scenario:
+    """The scenario of one episode: generated from (kind, params, seed) only, then the level's overrides."""
+    s = generate(config["kind"], make_params(config["kind"], config["gen"]), config["seed"],
+                 name=f"{config['generator']}_{config['seed']}")
+    return apply_overrides(s, config["overrides"], config["seed"]) if config["overrides"] or _has_seed() else s
+
+
+def _has_seed() -> bool:
+    return "seed" in {f.name for f in dataclasses.fields(Scenario)}

@@ -1,0 +1,282 @@
+"""Scenario generators: seeded families of scenarios, declared like the fixed tasks.
+
+A generator is a frozen `Params` dataclass (every field with a unit and a meaning) and a `build(params, rng, name)`
+function. `generate(kind, params, seed)` draws one scenario: the scenario depends only on (kind, params, seed) —
+never on the steering law — so every law in a campaign flies exactly the same scenarios (common random numbers).
+The scenario stream is `SeedSequence(seed, spawn_key=(SCENARIO_STREAM,))`, a key of its own, so it never
+collides with the per-episode disturbance and noise streams.
+
+Defaults keep campaigns cheap: a 400 m course at the paper's 0.9 m/s airspeed (the laws' gains were tuned for it;
+episodes then take ~0.3-1 s of CPU). `length_m`, `speed` and every geometric parameter are overridable.
+
+Kinds:
+- `random_field`   Poisson cylinder field in the corridor between start and goal, clear zones around both.
+- `paper_jitter`   the paper's three scenarios with the obstacles' positions and radii jittered.
+- `head_on`        one cylinder on the start-goal line (constant bearing, a collision course without avoidance).
+- `gap`            two cylinders leaving a gap of a given surface-to-surface width across the start-goal line.
+- `goal_behind`    the goal directly behind a cylinder, at a given standoff.
+Moving (constant-velocity) cylinders are not supported yet: the geometric sensor and metrics assume static ones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable
+
+import numpy as np
+
+from uav_mj.errors import ValidationError, unknown_choice, unknown_key
+from uav_mj.scenario import Goal, Obstacle, Scenario, Sim, Uav
+
+SCENARIO_STREAM = 0x5CE7  # spawn key of the scenario-variation stream (disturbance streams use small keys)
+
+
+def _p(default: Any, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+def scenario_rng(seed: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy=seed, spawn_key=(SCENARIO_STREAM,))))
+
+
+@dataclass(frozen=True)
+class Course:
+    """Shared by every generator: a straight course from (0, 0) east to (length_m, 0)."""
+
+    length_m: float = _p(300.0, "m", "start-to-goal distance (start (0, 0), goal (length_m, 0))")
+    speed: float = _p(3.0, "m/s", "airspeed (paper: 0.9; 3 keeps campaigns cheap)")
+
+
+@dataclass(frozen=True)
+class RandomField(Course):
+    density_per_km2: float = _p(100.0, "1/km^2", "expected obstacle centres per km^2 of the field rectangle")
+    radius_min_m: float = _p(5.0, "m", "smallest cylinder radius (uniform between min and max)")
+    radius_max_m: float = _p(20.0, "m", "largest cylinder radius")
+    half_width_m: float = _p(150.0, "m", "field rectangle: x in [0, length_m], |y| <= half_width_m")
+    clear_radius_m: float = _p(60.0, "m", "no obstacle surface within this distance of the start or the goal")
+    estimated_radius_m: float | None = _p(None, "m", "size prior given to every obstacle (default: the true radius)")
+
+
+@dataclass(frozen=True)
+class PaperJitter:
+    base: str = _p("two_obstacles", "", "paper scenario: single_obstacle, two_obstacles or size_error")
+    position_jitter_m: float = _p(10.0, "m", "each obstacle centre moves by N(0, sigma^2) per axis")
+    radius_jitter: float = _p(0.1, "", "each radius scales by U(1 - j, 1 + j); the size prior scales with it")
+    speed: float = _p(0.9, "m/s", "airspeed (paper: 0.9); the course is the paper's 1000 m")
+
+
+@dataclass(frozen=True)
+class HeadOn(Course):
+    radius_min_m: float = _p(10.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = _p(20.0, "m", "")
+    at_min: float = _p(0.4, "", "obstacle position along the course, fraction in [at_min, at_max]")
+    at_max: float = _p(0.6, "", "")
+    offset_max_m: float = _p(1.0, "m", "lateral offset from the line, uniform in [-offset_max_m, offset_max_m]")
+
+
+@dataclass(frozen=True)
+class Gap(Course):
+    gap_m: float = _p(60.0, "m", "surface-to-surface width of the gap between the two cylinders")
+    radius_m: float = _p(15.0, "m", "radius of both cylinders")
+    at: float = _p(0.5, "", "gap position along the course (fraction)")
+    offset_max_m: float = _p(10.0, "m", "gap centre's lateral offset, uniform in [-offset_max_m, offset_max_m]")
+
+
+@dataclass(frozen=True)
+class GoalBehind(Course):
+    radius_min_m: float = _p(10.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = _p(20.0, "m", "")
+    standoff_m: float = _p(60.0, "m", "goal to obstacle-surface distance, along the line")
+    offset_max_m: float = _p(1.0, "m", "lateral offset of the obstacle, uniform in [-offset_max_m, offset_max_m]")
+
+
+def _scenario(name: str, course: Any, obstacles: list[Obstacle], slots: int | None = None) -> Scenario:
+    length = getattr(course, "length_m", 1000.0)
+    return Scenario(name=name, goal=Goal(position=(float(length), 0.0)), uav=Uav(speed=float(course.speed)),
+                    obstacles=tuple(obstacles), sim=Sim())
+
+
+def _build_random_field(p: RandomField, rng: np.random.Generator, name: str) -> Scenario:
+    area_km2 = p.length_m * 2.0 * p.half_width_m * 1e-6
+    n = int(rng.poisson(p.density_per_km2 * area_km2))
+    start, goal = np.zeros(2), np.array([p.length_m, 0.0])
+    obstacles = []
+    for i in range(n):
+        r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
+        for _ in range(10_000):  # rejection: uniform over the rectangle minus the clear zones
+            xy = np.array([rng.uniform(0.0, p.length_m), rng.uniform(-p.half_width_m, p.half_width_m)])
+            if min(np.hypot(*(xy - start)), np.hypot(*(xy - goal))) > p.clear_radius_m + r:
+                break
+        else:  # validation makes this unreachable: the rectangle always has room outside the clear zones
+            raise ValidationError("clear_radius_m", p.clear_radius_m, "leaves no room for obstacles in the field")
+        obstacles.append(Obstacle(position=(float(xy[0]), float(xy[1])), radius=r,
+                                  estimated_radius=p.estimated_radius_m, name=f"c{i + 1}"))
+    return _scenario(name, p, obstacles)
+
+
+def _build_paper_jitter(p: PaperJitter, rng: np.random.Generator, name: str) -> Scenario:
+    from tasks.paper import SCENARIOS
+
+    base = {s.name: s for s in SCENARIOS}[p.base]
+    obstacles = []
+    for o in base.obstacles:
+        scale = float(rng.uniform(1.0 - p.radius_jitter, 1.0 + p.radius_jitter))
+        dx, dy = rng.normal(0.0, p.position_jitter_m, 2) if p.position_jitter_m > 0 else (0.0, 0.0)
+        prior = None if o.estimated_radius is None else o.estimated_radius * scale
+        obstacles.append(Obstacle(position=(o.position[0] + float(dx), o.position[1] + float(dy)),
+                                  radius=o.radius * scale, estimated_radius=prior, name=o.name))
+    return _scenario(name, p, obstacles)
+
+
+def _build_head_on(p: HeadOn, rng: np.random.Generator, name: str) -> Scenario:
+    r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
+    x = float(rng.uniform(p.at_min, p.at_max)) * p.length_m
+    y = float(rng.uniform(-p.offset_max_m, p.offset_max_m))
+    return _scenario(name, p, [Obstacle(position=(x, y), radius=r, name="intruder")])
+
+
+def _build_gap(p: Gap, rng: np.random.Generator, name: str) -> Scenario:
+    x = p.at * p.length_m
+    c = float(rng.uniform(-p.offset_max_m, p.offset_max_m))
+    half = p.gap_m / 2.0 + p.radius_m
+    return _scenario(name, p, [Obstacle(position=(x, c + half), radius=p.radius_m, name="left_post"),
+                               Obstacle(position=(x, c - half), radius=p.radius_m, name="right_post")])
+
+
+def _build_goal_behind(p: GoalBehind, rng: np.random.Generator, name: str) -> Scenario:
+    r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
+    x = p.length_m - p.standoff_m - r
+    y = float(rng.uniform(-p.offset_max_m, p.offset_max_m))
+    return _scenario(name, p, [Obstacle(position=(x, y), radius=r, name="blocker")])
+
+
+# ------------------------------------------------------------------------------------------------- validation
+
+def _check(p: Any) -> None:
+    """Range rules per generator; types are checked by `make_params`."""
+    def positive(key: str) -> None:
+        if getattr(p, key) <= 0:
+            raise ValidationError(key, getattr(p, key), "must be > 0")
+
+    def non_negative(key: str) -> None:
+        if getattr(p, key) < 0:
+            raise ValidationError(key, getattr(p, key), "must be >= 0")
+
+    def ordered(lo: str, hi: str) -> None:
+        if getattr(p, lo) > getattr(p, hi):
+            raise ValidationError(lo, getattr(p, lo), f"must be <= {hi} = {getattr(p, hi)}")
+
+    def fraction(key: str) -> None:
+        if not 0.0 < getattr(p, key) < 1.0:
+            raise ValidationError(key, getattr(p, key), "must be a fraction strictly between 0 and 1")
+
+    positive("speed")
+    if isinstance(p, Course):
+        positive("length_m")
+        if p.length_m <= 1.0:
+            raise ValidationError("length_m", p.length_m, "must exceed the goal radius (1 m)")
+    if isinstance(p, RandomField):
+        non_negative("density_per_km2")
+        positive("radius_min_m"), positive("half_width_m"), ordered("radius_min_m", "radius_max_m")
+        if p.clear_radius_m < Uav().radius:
+            raise ValidationError("clear_radius_m", p.clear_radius_m, f"must be >= the UAV radius {Uav().radius} m")
+        if p.clear_radius_m + p.radius_max_m >= min(p.half_width_m, p.length_m / 2.0) * 0.9:
+            raise ValidationError("clear_radius_m", p.clear_radius_m,
+                                  "clear_radius_m + radius_max_m must be < 0.9 x min(half_width_m, length_m / 2)")
+        if p.estimated_radius_m is not None:
+            positive("estimated_radius_m")
+        if p.density_per_km2 * p.length_m * 2 * p.half_width_m * 1e-6 > 2000:
+            raise ValidationError("density_per_km2", p.density_per_km2, "gives > 2000 expected obstacles")
+    if isinstance(p, PaperJitter):
+        if p.base not in ("single_obstacle", "two_obstacles", "size_error"):
+            raise unknown_choice("base", p.base, ("single_obstacle", "two_obstacles", "size_error"))
+        non_negative("position_jitter_m")
+        if not 0.0 <= p.radius_jitter < 0.5:
+            raise ValidationError("radius_jitter", p.radius_jitter, "must be in [0, 0.5)")
+        if p.position_jitter_m > 50.0:
+            raise ValidationError("position_jitter_m", p.position_jitter_m, "must be <= 50 m")
+    if isinstance(p, HeadOn) or isinstance(p, GoalBehind):
+        positive("radius_min_m"), ordered("radius_min_m", "radius_max_m"), non_negative("offset_max_m")
+    if isinstance(p, HeadOn):
+        fraction("at_min"), fraction("at_max"), ordered("at_min", "at_max")
+        if p.at_min * p.length_m <= p.radius_max_m + Uav().radius + 1.0 or \
+                (1 - p.at_max) * p.length_m <= p.radius_max_m + Uav().radius + 1.0:
+            raise ValidationError("at_min", p.at_min, "puts the obstacle on the start or the goal for this length_m")
+    if isinstance(p, Gap):
+        positive("gap_m"), positive("radius_m"), fraction("at"), non_negative("offset_max_m")
+        if min(p.at, 1 - p.at) * p.length_m <= p.radius_m + Uav().radius + 1.0:
+            raise ValidationError("at", p.at, "puts a post on the start or the goal for this length_m")
+    if isinstance(p, GoalBehind):
+        if p.standoff_m <= Uav().radius + 1.0:
+            raise ValidationError("standoff_m", p.standoff_m, f"must exceed the UAV radius + goal radius "
+                                  f"({Uav().radius + 1.0} m)")
+        if p.length_m - p.standoff_m - 2 * p.radius_max_m <= Uav().radius + 1.0:
+            raise ValidationError("standoff_m", p.standoff_m, "puts the obstacle on the start for this length_m")
+
+
+@dataclass(frozen=True)
+class GeneratorKind:
+    name: str
+    Params: type
+    build: Callable[[Any, np.random.Generator, str], Scenario]
+    summary: str
+
+
+GENERATORS: dict[str, GeneratorKind] = {g.name: g for g in (
+    GeneratorKind("random_field", RandomField, _build_random_field,
+                  "Poisson field of cylinders between start and goal, clear zones around both"),
+    GeneratorKind("paper_jitter", PaperJitter, _build_paper_jitter,
+                  "the paper's scenarios with jittered obstacle positions and radii"),
+    GeneratorKind("head_on", HeadOn, _build_head_on, "one cylinder on the start-goal line (constant bearing)"),
+    GeneratorKind("gap", Gap, _build_gap, "two cylinders with a gap of given width across the line"),
+    GeneratorKind("goal_behind", GoalBehind, _build_goal_behind, "the goal directly behind a cylinder"),
+)}
+
+
+def get_generator(kind: str) -> GeneratorKind:
+    if kind not in GENERATORS:
+        raise unknown_choice("generator", kind, GENERATORS)
+    return GENERATORS[kind]
+
+
+def make_params(kind: str, values: dict[str, Any], where: str = "params") -> Any:
+    """Strictly typed Params from a plain dict (TOML): unknown keys and wrong types name the field."""
+    g = get_generator(kind)
+    known = {f.name: f for f in fields(g.Params)}
+    typed: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise unknown_key(where, key, known)
+        default = known[key].default
+        full = f"{where}.{key}"
+        if isinstance(default, str):
+            if not isinstance(value, str):
+                raise ValidationError(full, value, "must be a string")
+        elif default is None and value is None:
+            pass
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValidationError(full, value, f"must be a finite number ({known[key].metadata['unit'] or '-'})")
+            value = float(value)
+        typed[key] = value
+    params = g.Params(**typed)
+    try:
+        _check(params)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}.{exc.field}", exc.value, exc.allowed) from None
+    return params
+
+
+def params_dict(params: Any) -> dict[str, Any]:
+    return {f.name: getattr(params, f.name) for f in fields(params)}
+
+
+def generate(kind: str, params: Any, seed: int, name: str | None = None) -> Scenario:
+    """One scenario of `kind` for `seed` (an integer >= 0); `params` a Params instance or a dict."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValidationError("seed", seed, "must be an integer >= 0")
+    g = get_generator(kind)
+    if isinstance(params, dict):
+        params = make_params(kind, params)
+    return g.build(params, scenario_rng(seed), name or f"{kind}_{seed}")
