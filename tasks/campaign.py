@@ -74,13 +74,8 @@ def resolve_spec(args: argparse.Namespace) -> CampaignSpec:
         if args.set:
             raise InputError("--set needs --generator (edit the campaign file's [generators.params] instead)")
         path = args.campaign or DEFAULT_CAMPAIGN
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"campaign file {str(path)!r} does not exist") from None
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise InputError(f"campaign file {str(path)!r} cannot be read: {exc}") from None
         load_spec(path)  # the file alone must be valid, with its own name in any message
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         data.setdefault("name", Path(path).stem)
         if args.name:
             data["name"] = args.name

@@ -78,6 +78,14 @@ def _table(where: str, value: object) -> dict[str, Any]:
     return value
 
 
+def _choice(where: str, value: object, lookup: Any) -> str:
+    name = _name(where, value)
+    try:
+        return lookup(name).name
+    except ValidationError as exc:
+        raise ValidationError(where, value, exc.allowed) from None
+
+
 def _strict(where: str, data: dict[str, Any], allowed: set[str]) -> None:
     for key in data:
         if key not in allowed:
@@ -93,7 +101,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
     laws_raw = data.get("laws", ["expansion_rate", "angular_width", "distance"])
     if not isinstance(laws_raw, list) or not laws_raw:
         raise ValidationError("laws", laws_raw, "must be a non-empty array of law names")
-    laws = tuple(get_law(_name(f"laws[{i}]", v)).name for i, v in enumerate(laws_raw))
+    laws = tuple(_choice(f"laws[{i}]", v, get_law) for i, v in enumerate(laws_raw))
     if len(set(laws)) != len(laws):
         raise ValidationError("laws", laws_raw, "must not repeat a law")
     n = _int("seeds", data.get("seeds", 8), 1)
@@ -125,7 +133,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
         _strict(where, g, {"kind", "label", "params"})
         if "kind" not in g:
             raise ValidationError(f"{where}.kind", None, "required: a generator kind")
-        kind = get_generator(_name(f"{where}.kind", g["kind"])).name
+        kind = _choice(f"{where}.kind", g["kind"], get_generator)
         label = _name(f"{where}.label", g.get("label", kind))
         params = _table(f"{where}.params", g.get("params", {}))
         sweep = []

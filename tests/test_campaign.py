@@ -1,0 +1,175 @@
+"""Campaigns: strict files, common random numbers, resume after SIGKILL, and the Ray backend's table."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tasks.campaign import main, run_campaign
+from tasks.campaign_spec import build_scenario, expand, load_spec, spec_from_dict
+from tasks.results import read_table
+from uav_mj.errors import ValidationError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# 24 cheap episodes (100 m at 5 m/s, ~0.2 s each): two generators x 4 seeds x 3 laws.
+SMALL = """
+name = "small"
+laws = ["expansion_rate", "angular_width", "distance"]
+seeds = 4
+[[generators]]
+kind = "head_on"
+[generators.params]
+length_m = 100.0
+speed = 5.0
+[[generators]]
+kind = "gap"
+[generators.params]
+length_m = 100.0
+speed = 5.0
+gap_m = [30.0, 60.0]
+[levels.nominal]
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with open(path, newline="") as f:
+        header, *body = list(csv.reader(f))
+    return [header, *sorted(body)]
+
+
+@pytest.mark.parametrize("text, message", [
+    ('lawz = ["distance"]', "lawz = 'lawz' is invalid: unknown key"),
+    ('laws = ["sonar"]', "laws[0] = 'sonar' is invalid"),
+    ("laws = []", "laws = [] is invalid"),
+    ('seeds = "ten"', "seeds = 'ten' is invalid: must be an integer >= 1"),
+    ("seeds = 0", "seeds = 0 is invalid"),
+    ("seed_start = -1", "seed_start = -1 is invalid"),
+    ('[[generators]]\nkind = "forest"', "generators[0].kind = 'forest' is invalid: must be one of"),
+    ('[[generators]]\nkind = "gap"\ncolour = 1', "generators[0].colour = 'colour' is invalid: unknown key"),
+    ('[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = "wide"', "generators[0].params.gap_m = 'wide'"),
+    ('[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = [10.0, -1.0]', "generators[0].params.gap_m = -1.0"),
+    ('[law_params.distance]\nc9 = 1.0', "law_params.distance.c9"),
+    ('[law_params.expansion_rate]\nk_e = "big"', "law_params.expansion_rate.k_e"),
+    ('[levels.windy.actuator]\nmax_yaw_acel = 1.0', "levels.windy.actuator.max_yaw_acel"),
+    ('[levels.windy.actuator]\nmax_yaw_accel = -1.0', "levels.windy.actuator.max_yaw_accel = -1.0"),
+    ('[levels.windy.obstacles]\nradius = 1.0', "levels.windy.obstacles"),
+    ("name = 'a b'", "name = 'a b' is invalid"),
+    ("seeds = [", "is not valid TOML"),
+])
+def test_malformed_campaign_files_rejected(tmp_path: Path, capsys, text: str, message: str) -> None:
+    path = _write(tmp_path, text)
+    assert main([str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_flags_rejected(tmp_path: Path, capsys) -> None:
+    for argv in (["--workers", "0"], ["--generator", "gap", "--set", "gap_m"], ["--record", "some"],
+                 ["--generator", "gap", "--set", "gap_width=3"], ["--summarize", str(tmp_path / "none.csv")]):
+        assert main([*argv, "--out", str(tmp_path / "out"), "--no-progress"]) == 2, argv
+        assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_common_random_numbers_and_stable_ids(tmp_path: Path) -> None:
+    spec = load_spec(_write(tmp_path, SMALL))
+    configs = expand(spec)
+    assert len(configs) == 3 * 4 * 3 and len({c["id"] for c in configs}) == len(configs)
+    by_case: dict = {}
+    for c in configs:
+        by_case.setdefault((c["generator"], repr(c["gen"]), c["seed"]), []).append(build_scenario(c))
+    for scenarios in by_case.values():  # every law flies the very same scenario
+        assert len(scenarios) == 3 and all(s == scenarios[0] for s in scenarios)
+    assert [c["id"] for c in expand(load_spec(_write(tmp_path, SMALL, "d.toml")))] == [c["id"] for c in configs]
+
+
+@pytest.fixture(scope="module")
+def reference_table(tmp_path_factory) -> Path:
+    """The uninterrupted run, in process, one worker."""
+    tmp = tmp_path_factory.mktemp("ref")
+    spec = spec_from_dict({**__import__("tomllib").loads(SMALL)})
+    written, total = run_campaign(expand(spec), tmp / "small.csv")
+    assert written == total == 36
+    return tmp / "small.csv"
+
+
+def test_resume_after_sigkill(tmp_path: Path, reference_table: Path) -> None:
+    campaign = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    table = out / "small.csv"
+    cmd = [sys.executable, "-m", "tasks.campaign", str(campaign), "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline:
+            if table.exists() and table.read_text().count("\n") >= 1 + 5:   # header + 5 episodes
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("the campaign wrote no episodes within 60 s")
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    partial = read_table(table)
+    assert 5 <= len(partial) < 36, "killed too late to test resuming"
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert f"{36 - len(partial)} episodes run, 36 in" in done.stdout
+    ids = [r["id"] for r in read_table(table)]
+    assert len(ids) == len(set(ids)) == 36                      # nothing lost, nothing duplicated
+    assert _rows(table) == _rows(reference_table)               # same as the uninterrupted run
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert "0 episodes run, 36 in" in again.stdout
+
+
+def test_partial_last_line_is_cut(tmp_path: Path, reference_table: Path) -> None:
+    table = tmp_path / "small.csv"
+    lines = reference_table.read_text().splitlines(keepends=True)
+    table.write_text("".join(lines[:4]) + lines[4][:25])          # a kill in the middle of a row
+    spec = spec_from_dict(__import__("tomllib").loads(SMALL))
+    written, total = run_campaign(expand(spec), table)
+    assert (written, total) == (33, 36)
+    assert _rows(table) == _rows(reference_table)
+
+
+def test_local_pool_matches_in_process(tmp_path: Path, reference_table: Path) -> None:
+    spec = spec_from_dict(__import__("tomllib").loads(SMALL))
+    run_campaign(expand(spec), tmp_path / "small.csv", workers=2, chunk=3)
+    assert _rows(tmp_path / "small.csv") == _rows(reference_table)
+
+
+def test_ray_backend_matches_local_pool(tmp_path: Path, reference_table: Path) -> None:
+    ray = pytest.importorskip("ray")
+    spec = spec_from_dict(__import__("tomllib").loads(SMALL))
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        run_campaign(expand(spec), tmp_path / "small.csv", backend="ray", workers=2, chunk=3)
+    finally:
+        ray.shutdown()
+    assert _rows(tmp_path / "small.csv") == _rows(reference_table)
+
+
+def test_summarize_prints_rates(tmp_path: Path, reference_table: Path, capsys) -> None:
+    assert main(["--summarize", str(reference_table)]) == 0
+    out = capsys.readouterr().out
+    assert "gap nominal gap_m=30.0" in out and "success %" in out and "distance - expansion_rate" in out
+
+
+def test_validation_error_type() -> None:
+    with pytest.raises(ValidationError):
+        spec_from_dict({"seeds": True})
