@@ -8,6 +8,7 @@ import sys
 import time
 
 import bench.disturbance_overhead  # noqa: F401  (registers P4)
+import bench.campaign_measures  # noqa: F401  (registers C1, C2)
 from bench.measures import MEASURES, Bench
 
 
