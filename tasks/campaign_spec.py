@@ -141,11 +141,9 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
             values = value if isinstance(value, list) else [value]
             if not values:
                 raise ValidationError(f"{where}.params.{key}", value, "a sweep needs at least one value")
-            for v in values:  # type- and range-check every value of the sweep on its own
-                make_params(kind, {key: v}, f"{where}.params")
             sweep.append((key, tuple(values)))
         entry = GeneratorEntry(kind, label, tuple(sweep))
-        for combo in _combos(entry):   # and every combination together (rules across fields)
+        for combo in _combos(entry):   # every combination, checked whole (some rules span fields)
             make_params(kind, combo, f"{where}.params")
         generators.append(entry)
     labels = [g.label for g in generators]

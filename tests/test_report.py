@@ -1,0 +1,35 @@
+"""The report's pieces on cheap inputs: a figure from a short generated episode, campaign plots from a table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tasks.campaign import run_campaign
+from tasks.campaign_episode import fly
+from tasks.campaign_spec import expand, spec_from_dict
+from tasks.report import campaign_section, main, plot_figure
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_and_campaign_plots(tmp_path: Path) -> None:
+    spec = spec_from_dict({"name": "r", "laws": ["expansion_rate", "distance"], "seeds": 2,
+                           "generators": [{"kind": "random_field", "params": {
+                               "length_m": 120.0, "speed": 6.0, "half_width_m": 60.0, "clear_radius_m": 20.0,
+                               "radius_max_m": 10.0, "density_per_km2": [100.0, 400.0]}}],
+                           "levels": {"nominal": {}, "weak": {"actuator": {"max_yaw_accel": 0.3}}}})
+    configs = expand(spec)
+    png = plot_figure(2, fly(configs[0]), "expansion_rate", tmp_path / "fig.png")
+    assert png.read_bytes().startswith(PNG)
+    run_campaign(configs, tmp_path / "r.csv")
+    lines = campaign_section(tmp_path / "r.csv", tmp_path)
+    text = "\n".join(lines)
+    for name in ("success_vs_density.png", "success_vs_level.png"):
+        assert (tmp_path / name).read_bytes().startswith(PNG) and name in text
+    assert "| field" not in text and "random_field nominal density_per_km2=100.0" in text
+
+
+def test_report_rejects_bad_input(tmp_path: Path, capsys) -> None:
+    assert main(["--results", str(tmp_path / "missing.csv"), "--out", str(tmp_path)]) == 2
+    assert main(["--workers", "0", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.count("error: ") == 2
