@@ -7,14 +7,14 @@ PY     := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export CI ?= 1
 
-.PHONY: setup run test bench paper-table clean
+.PHONY: setup run test bench soak paper-table clean
 
 setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,ray]'
 	touch $@
 
 run: setup
@@ -25,6 +25,9 @@ test: setup
 
 bench: setup
 	$(PY) -m bench
+
+soak: setup
+	$(PY) -m bench.soak
 
 paper-table: setup
 	$(PY) -m tasks.paper_table
