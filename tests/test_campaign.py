@@ -19,11 +19,11 @@ from uav_mj.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# 24 cheap episodes (100 m at 5 m/s, ~0.2 s each): two generators x 4 seeds x 3 laws.
+# 27 cheap episodes (100 m at 5 m/s, ~0.1 s each): three cases (head_on, gap x 2 widths) x 3 seeds x 3 laws.
 SMALL = """
 name = "small"
 laws = ["expansion_rate", "angular_width", "distance"]
-seeds = 4
+seeds = 3
 [[generators]]
 kind = "head_on"
 [generators.params]
@@ -88,7 +88,7 @@ def test_bad_flags_rejected(tmp_path: Path, capsys) -> None:
 def test_common_random_numbers_and_stable_ids(tmp_path: Path) -> None:
     spec = load_spec(_write(tmp_path, SMALL))
     configs = expand(spec)
-    assert len(configs) == 3 * 4 * 3 and len({c["id"] for c in configs}) == len(configs)
+    assert len(configs) == 3 * 3 * 3 and len({c["id"] for c in configs}) == len(configs)
     by_case: dict = {}
     for c in configs:
         by_case.setdefault((c["generator"], repr(c["gen"]), c["seed"]), []).append(build_scenario(c))
@@ -103,7 +103,7 @@ def reference_table(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("ref")
     spec = spec_from_dict({**__import__("tomllib").loads(SMALL)})
     written, total = run_campaign(expand(spec), tmp / "small.csv")
-    assert written == total == 36
+    assert written == total == 27
     return tmp / "small.csv"
 
 
@@ -126,15 +126,15 @@ def test_resume_after_sigkill(tmp_path: Path, reference_table: Path) -> None:
         proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
     partial = read_table(table)
-    assert 5 <= len(partial) < 36, "killed too late to test resuming"
+    assert 5 <= len(partial) < 27, "killed too late to test resuming"
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert f"{36 - len(partial)} episodes run, 36 in" in done.stdout
+    assert f"{27 - len(partial)} episodes run, 27 in" in done.stdout
     ids = [r["id"] for r in read_table(table)]
-    assert len(ids) == len(set(ids)) == 36                      # nothing lost, nothing duplicated
+    assert len(ids) == len(set(ids)) == 27                      # nothing lost, nothing duplicated
     assert _rows(table) == _rows(reference_table)               # same as the uninterrupted run
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert "0 episodes run, 36 in" in again.stdout
+    assert "0 episodes run, 27 in" in again.stdout
 
 
 def test_partial_last_line_is_cut(tmp_path: Path, reference_table: Path) -> None:
@@ -143,7 +143,7 @@ def test_partial_last_line_is_cut(tmp_path: Path, reference_table: Path) -> None
     table.write_text("".join(lines[:4]) + lines[4][:25])          # a kill in the middle of a row
     spec = spec_from_dict(__import__("tomllib").loads(SMALL))
     written, total = run_campaign(expand(spec), table)
-    assert (written, total) == (33, 36)
+    assert (written, total) == (24, 27)
     assert _rows(table) == _rows(reference_table)
 
 

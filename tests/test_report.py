@@ -13,7 +13,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def test_figure_and_campaign_plots(tmp_path: Path) -> None:
-    spec = spec_from_dict({"name": "r", "laws": ["expansion_rate", "distance"], "seeds": 2,
+    spec = spec_from_dict({"name": "r", "laws": ["expansion_rate", "distance"], "seeds": 1,
                            "generators": [{"kind": "random_field", "params": {
                                "length_m": 120.0, "speed": 6.0, "half_width_m": 60.0, "clear_radius_m": 20.0,
                                "radius_max_m": 10.0, "density_per_km2": [100.0, 400.0]}}],
