@@ -141,6 +141,8 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
             values = value if isinstance(value, list) else [value]
             if not values:
                 raise ValidationError(f"{where}.params.{key}", value, "a sweep needs at least one value")
+            if len({repr(v) for v in values}) != len(values):
+                raise ValidationError(f"{where}.params.{key}", value, "a sweep must not repeat a value")
             sweep.append((key, tuple(values)))
         entry = GeneratorEntry(kind, label, tuple(sweep))
         for combo in _combos(entry):   # every combination, checked whole (some rules span fields)
@@ -242,6 +244,9 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
                                   "law_params": spec.law_params[law]}
                         config["id"] = episode_id(config)
                         out.append(config)
+    if len({c["id"] for c in out}) != len(out):
+        raise ValidationError("generators", [g.label for g in spec.generators],
+                              "a sweep repeats a value: two episodes would have the same configuration")
     return out
 
 

@@ -173,3 +173,19 @@ def test_summarize_prints_rates(tmp_path: Path, reference_table: Path, capsys) -
 def test_validation_error_type() -> None:
     with pytest.raises(ValidationError):
         spec_from_dict({"seeds": True})
+
+
+def test_scenario_round_trip_keeps_every_task() -> None:
+    """Levels are applied through scenario_to_dict -> scenario_from_dict; that path must change nothing."""
+    from tasks.campaign_spec import apply_overrides, scenario_to_dict
+    from tasks.registry import TASKS
+    from uav_mj.scenario import scenario_from_dict
+
+    for scenario in TASKS.values():
+        assert scenario_from_dict(scenario_to_dict(scenario)) == scenario
+        assert apply_overrides(scenario, {}, seed=0).obstacles == scenario.obstacles
+
+
+def test_repeated_sweep_value_rejected() -> None:
+    with pytest.raises(ValidationError, match="must not repeat a value"):
+        spec_from_dict({"generators": [{"kind": "gap", "params": {"gap_m": [20.0, 20.0]}}]})
