@@ -19,15 +19,16 @@ def _chunks(configs: list[dict[str, Any]], size: int) -> list[list[dict[str, Any
 
 
 def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str,
-              chunk: int = 1) -> Iterator[dict[str, Any]]:
+              chunk: int = 1, engine: str = "episode") -> Iterator[dict[str, Any]]:
     if workers == 1:
-        for c in configs:
-            yield from run_configs([c], record, record_dir)
+        for part in _chunks(configs, chunk):
+            yield from run_configs(part, record, record_dir, engine)
         return
     # forkserver: workers start from a clean interpreter, never a fork of a process holding MuJoCo/GL state.
     ctx = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_configs, part, record, record_dir) for part in _chunks(configs, chunk)}
+        pending = {pool.submit(run_configs, part, record, record_dir, engine)
+                   for part in _chunks(configs, chunk)}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
@@ -35,7 +36,7 @@ def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_d
 
 
 def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str, address: str | None,
-            chunk: int = 1) -> Iterator[dict[str, Any]]:
+            chunk: int = 1, engine: str = "episode") -> Iterator[dict[str, Any]]:
     try:
         import ray
     except ImportError:
@@ -49,7 +50,7 @@ def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir
         started = True
     try:
         remote = ray.remote(num_cpus=1)(run_configs)
-        pending = [remote.remote(part, record, record_dir) for part in _chunks(configs, chunk)]
+        pending = [remote.remote(part, record, record_dir, engine) for part in _chunks(configs, chunk)]
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)
             for ref in finished:

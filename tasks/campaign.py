@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn, Sequence
 
-from tasks.campaign_episode import RECORD_MODES
+from tasks.campaign_episode import ENGINES, RECORD_MODES
 from tasks.campaign_spec import CampaignSpec, expand, load_spec, spec_from_dict
 from uav_mj.errors import InputError
 
@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or Ray")
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance)")
     p.add_argument("--chunk", type=int, default=1, help="episodes per task sent to a worker (default 1)")
+    p.add_argument("--engine", default="episode", choices=ENGINES,
+                   help="episode: run_episode per episode (default); batch: uav_mj.batch lockstep over each chunk")
     p.add_argument("--record", default="none", choices=RECORD_MODES, help="write .rrd recordings (default none)")
     p.add_argument("--limit", type=int, help="run at most this many not-yet-done episodes, then stop")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -114,6 +116,7 @@ def _main(argv: Sequence[str] | None) -> int:
     written, total = run_campaign(configs, path, workers=args.workers, backend=args.backend,
                                   ray_address=args.ray_address, record=args.record,
                                   record_dir=str(args.out / f"{spec.name}_recordings"), chunk=args.chunk,
+                                  engine=args.engine,
                                   limit=args.limit, progress=not args.no_progress)
     print(f"{spec.name}: {written} episodes run, {total} in {path}")
     return 0
@@ -121,7 +124,8 @@ def _main(argv: Sequence[str] | None) -> int:
 
 def run_campaign(configs: list[dict[str, Any]], path: Path, *, workers: int = 1, backend: str = "local",
                  ray_address: str | None = None, record: str = "none", record_dir: str = "logs",
-                 chunk: int = 1, limit: int | None = None, progress: bool = False) -> tuple[int, int]:
+                 chunk: int = 1, limit: int | None = None, progress: bool = False,
+                 engine: str = "episode") -> tuple[int, int]:
     """Run every configuration not yet in the table at `path`; returns (episodes run now, rows in the table)."""
     from tasks.backends import run_local, run_ray
     from tasks.results import columns, open_table
@@ -138,9 +142,9 @@ def run_campaign(configs: list[dict[str, Any]], path: Path, *, workers: int = 1,
     written = 0
     try:
         if backend == "ray":
-            results = run_ray(todo, workers, record, record_dir, ray_address, chunk)
+            results = run_ray(todo, workers, record, record_dir, ray_address, chunk, engine)
         else:
-            results = run_local(todo, workers, record, record_dir, chunk)
+            results = run_local(todo, workers, record, record_dir, chunk, engine)
         for result in results:
             table.append(result)
             written += 1

@@ -16,6 +16,7 @@ from controllers.registry import get_law, parse_params
 from tasks.campaign_spec import build_scenario
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
+from uav_mj.errors import InputError
 from uav_mj.metrics import evaluate
 from uav_mj.record import EpisodeRecord
 from uav_mj.task import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
@@ -62,19 +63,37 @@ def metrics_row(record: EpisodeRecord) -> dict[str, Any]:
     }
 
 
-def run_config(config: dict[str, Any], record: str = "none", record_dir: str | None = None) -> dict[str, Any]:
-    law, params = _law_params(config)
-    episode = run_episode(make_environment(build_scenario(config), law.policy(params)))
+ENGINES = ("episode", "batch")
+
+
+def _row(config: dict[str, Any], episode: EpisodeRecord, record: str, record_dir: str | None) -> dict[str, Any]:
     row = metrics_row(episode)
     row["recording"] = ""
     if record == "all" or (record == "failures" and not row["success"]):
         from uav_mj.recording import save_recording
 
         path = Path(record_dir or "logs") / f"{config['generator']}_{config['law']}_{config['id']}.rrd"
-        row["recording"] = str(save_recording(episode, path, controller=law.name, params=config["law_params"]))
+        row["recording"] = str(save_recording(episode, path, controller=config["law"],
+                                              params=config["law_params"]))
     return {"config": config, "metrics": row}
 
 
-def run_configs(configs: list[dict[str, Any]], record: str = "none",
-                record_dir: str | None = None) -> list[dict[str, Any]]:
+def run_config(config: dict[str, Any], record: str = "none", record_dir: str | None = None) -> dict[str, Any]:
+    law, params = _law_params(config)
+    episode = run_episode(make_environment(build_scenario(config), law.policy(params)))
+    return _row(config, episode, record, record_dir)
+
+
+def run_configs(configs: list[dict[str, Any]], record: str = "none", record_dir: str | None = None,
+                engine: str = "episode") -> list[dict[str, Any]]:
+    """Results of `configs`, in order. engine "episode": one `run_episode` each (the reference path); "batch":
+    `uav_mj.batch.run_batch` over the whole list in lockstep (geometric sensor; records bit-identical)."""
+    if engine == "batch":
+        try:
+            from uav_mj.batch import run_batch
+        except ImportError:
+            raise InputError("--engine batch needs uav_mj.batch, which this checkout does not have") from None
+        pairs = [_law_params(c) for c in configs]
+        records = run_batch([build_scenario(c) for c in configs], pairs)
+        return [_row(c, r, record, record_dir) for c, r in zip(configs, records)]
     return [run_config(c, record, record_dir) for c in configs]

@@ -189,3 +189,10 @@ def test_scenario_round_trip_keeps_every_task() -> None:
 def test_repeated_sweep_value_rejected() -> None:
     with pytest.raises(ValidationError, match="must not repeat a value"):
         spec_from_dict({"generators": [{"kind": "gap", "params": {"gap_m": [20.0, 20.0]}}]})
+
+
+def test_batch_engine_matches_episode_engine(tmp_path: Path, reference_table: Path) -> None:
+    pytest.importorskip("uav_mj.batch")
+    spec = spec_from_dict(__import__("tomllib").loads(SMALL))
+    run_campaign(expand(spec), tmp_path / "small.csv", engine="batch", chunk=9)
+    assert _rows(tmp_path / "small.csv") == _rows(reference_table)
