@@ -124,6 +124,28 @@ def plot_rates(series: dict, path: Path, xlabel: str, title: str, categorical: b
     return path
 
 
+def plot_clearance(rows: list[dict[str, str]], path: Path) -> Path:
+    """Empirical distribution of each episode's minimum surface clearance, per law (all cases pooled)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for law in sorted({r["law"] for r in rows}):
+        c = np.sort([float(r["min_clearance_m"]) for r in rows if r["law"] == law])
+        c = c[np.isfinite(c)]
+        if c.size:
+            ax.step(c, np.arange(1, c.size + 1) / c.size, where="post", label=f"{law} (n={c.size})")
+    from uav_mj.scenario import Uav
+
+    ax.axvline(Uav().radius, color="r", lw=0.8, ls="--", label="collision at the UAV radius (default 5 m)")
+    ax.set_xlabel("minimum clearance to an obstacle surface (m)")
+    ax.set_ylabel("fraction of episodes <= x")
+    ax.set_title("Minimum clearance distribution")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def campaign_section(results: Path, out: Path) -> list[str]:
     from tasks.results import read_table
     from tasks.summarize import rate_series, render, summarize
@@ -143,7 +165,8 @@ def campaign_section(results: Path, out: Path) -> list[str]:
         png = plot_rates(series, out / "success_vs_level.png", "disturbance level", "all generators",
                          categorical=True)
         lines += [f"![success vs level]({png.name})", ""]
-    lines += [render(summarize(rows), markdown=True), ""]
+    png = plot_clearance(rows, out / "clearance.png")
+    lines += [f"![minimum clearance]({png.name})", "", render(summarize(rows), markdown=True), ""]
     return lines
 
 

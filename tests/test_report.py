@@ -24,7 +24,7 @@ def test_figure_and_campaign_plots(tmp_path: Path) -> None:
     run_campaign(configs, tmp_path / "r.csv")
     lines = campaign_section(tmp_path / "r.csv", tmp_path)
     text = "\n".join(lines)
-    for name in ("success_vs_density.png", "success_vs_level.png"):
+    for name in ("success_vs_density.png", "success_vs_level.png", "clearance.png"):
         assert (tmp_path / name).read_bytes().startswith(PNG) and name in text
     assert "| field" not in text and "random_field nominal density_per_km2=100.0" in text
 
