@@ -6,8 +6,10 @@ never on the steering law — so every law in a campaign flies exactly the same 
 The scenario stream is `SeedSequence(seed, spawn_key=(SCENARIO_STREAM,))`, a key of its own, so it never
 collides with the per-episode disturbance and noise streams.
 
-Defaults keep campaigns cheap: a 400 m course at the paper's 0.9 m/s airspeed (the laws' gains were tuned for it;
-episodes then take ~0.3-1 s of CPU). `length_m`, `speed` and every geometric parameter are overridable.
+Defaults keep campaigns cheap and are NOT the paper's: a 300 m course at 3 m/s with a 5 m goal radius (the paper:
+1000 m, 0.9 m/s, 1 m); an episode then takes ~0.1-0.5 s of CPU. The laws' gains were tuned at 0.9 m/s and the
+expansion-rate term grows with speed. `length_m`, `speed`, `goal_radius_m` and every geometric parameter are
+overridable (`paper_jitter` keeps the paper's course and goal).
 
 Kinds:
 - `random_field`   Poisson cylinder field in the corridor between start and goal, clear zones around both.
@@ -46,6 +48,8 @@ class Course:
 
     length_m: float = _p(300.0, "m", "start-to-goal distance (start (0, 0), goal (length_m, 0))")
     speed: float = _p(3.0, "m/s", "airspeed (paper: 0.9; 3 keeps campaigns cheap)")
+    goal_radius_m: float = _p(5.0, "m", "goal reached within this distance (paper: 1; at 3 m/s a UAV that "
+                                        "misses a 1 m goal can orbit it until the time limit)")
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,8 @@ class GoalBehind(Course):
 
 def _scenario(name: str, course: Any, obstacles: list[Obstacle], slots: int | None = None) -> Scenario:
     length = getattr(course, "length_m", 1000.0)
-    return Scenario(name=name, goal=Goal(position=(float(length), 0.0)), uav=Uav(speed=float(course.speed)),
+    goal = Goal(position=(float(length), 0.0), radius=float(getattr(course, "goal_radius_m", 1.0)))
+    return Scenario(name=name, goal=goal, uav=Uav(speed=float(course.speed)),
                     obstacles=tuple(obstacles), sim=Sim())
 
 
@@ -173,9 +178,9 @@ def _check(p: Any) -> None:
 
     positive("speed")
     if isinstance(p, Course):
-        positive("length_m")
-        if p.length_m <= 1.0:
-            raise ValidationError("length_m", p.length_m, "must exceed the goal radius (1 m)")
+        positive("length_m"), positive("goal_radius_m")
+        if p.length_m <= 2 * p.goal_radius_m:
+            raise ValidationError("length_m", p.length_m, f"must exceed 2 x goal_radius_m = {2 * p.goal_radius_m} m")
     if isinstance(p, RandomField):
         non_negative("density_per_km2")
         positive("radius_min_m"), positive("half_width_m"), ordered("radius_min_m", "radius_max_m")
@@ -208,9 +213,9 @@ def _check(p: Any) -> None:
         if min(p.at, 1 - p.at) * p.length_m <= p.radius_m + Uav().radius + 1.0:
             raise ValidationError("at", p.at, "puts a post on the start or the goal for this length_m")
     if isinstance(p, GoalBehind):
-        if p.standoff_m <= Uav().radius + 1.0:
-            raise ValidationError("standoff_m", p.standoff_m, f"must exceed the UAV radius + goal radius "
-                                  f"({Uav().radius + 1.0} m)")
+        if p.standoff_m <= Uav().radius + p.goal_radius_m:
+            raise ValidationError("standoff_m", p.standoff_m, f"must exceed the UAV radius + goal_radius_m "
+                                  f"({Uav().radius + p.goal_radius_m} m)")
         if p.length_m - p.standoff_m - 2 * p.radius_max_m <= Uav().radius + 1.0:
             raise ValidationError("standoff_m", p.standoff_m, "puts the obstacle on the start for this length_m")
 
