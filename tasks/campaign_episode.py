@@ -47,7 +47,7 @@ def metrics_row(record: EpisodeRecord) -> dict[str, Any]:
     s = record.scenario
     clearance = [o.min_clearance_m for o in m.obstacles]
     distance = [o.min_distance_m for o in m.obstacles]
-    straight = s.straight_line_m
+    straight = s.straight_line_m - s.goal.radius   # the shortest path that reaches the goal circle
     return {
         "outcome": m.outcome, "success": m.outcome == REACHED_GOAL, "collision": m.outcome == COLLISION,
         "timeout": m.outcome == TIMEOUT, "physics_error": m.outcome == PHYSICS_ERROR,

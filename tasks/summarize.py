@@ -68,7 +68,7 @@ def summarize(rows: list[dict[str, str]]) -> tuple[list[Group], list[Paired]]:
         by_law: dict[str, list[dict[str, str]]] = defaultdict(list)
         for r in members:
             by_law[r["law"]].append(r)
-        for law, rs in by_law.items():
+        for law, rs in sorted(by_law.items(), key=lambda kv: (kv[0] != "expansion_rate", kv[0])):
             n = len(rs)
             rates = {k: wilson(sum(r[k] == "true" for r in rs), n) for k in RATES}
             clearance = np.array([_f(r["min_clearance_m"]) for r in rs])
