@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", default="none", choices=RECORD_MODES, help="write .rrd recordings (default none)")
     p.add_argument("--limit", type=int, help="run at most this many not-yet-done episodes, then stop")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--list", action="store_true", help="list generators and their parameters, then exit")
     return p
 
 
@@ -100,6 +101,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    if args.list:
+        from tasks.generators import listing
+
+        print(listing())
+        return 0
     if args.summarize is not None:
         from tasks.summarize import render, summarize
         from tasks.results import read_table

@@ -95,7 +95,7 @@ class GoalBehind(Course):
     offset_max_m: float = _p(1.0, "m", "lateral offset of the obstacle, uniform in [-offset_max_m, offset_max_m]")
 
 
-def _scenario(name: str, course: Any, obstacles: list[Obstacle], slots: int | None = None) -> Scenario:
+def _scenario(name: str, course: Any, obstacles: list[Obstacle]) -> Scenario:
     length = getattr(course, "length_m", 1000.0)
     goal = Goal(position=(float(length), 0.0), radius=float(getattr(course, "goal_radius_m", 1.0)))
     return Scenario(name=name, goal=goal, uav=Uav(speed=float(course.speed)),
@@ -271,6 +271,16 @@ def make_params(kind: str, values: dict[str, Any], where: str = "params") -> Any
     except ValidationError as exc:
         raise ValidationError(f"{where}.{exc.field}", exc.value, exc.allowed) from None
     return params
+
+
+def listing() -> str:
+    lines = ["generators (parameters: name = default [unit] meaning):"]
+    for g in GENERATORS.values():
+        lines.append(f"  {g.name:<14} {g.summary}")
+        for f in fields(g.Params):
+            unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
+            lines.append(f"      {f.name} = {f.default}{unit} {f.metadata['doc']}".rstrip())
+    return "\n".join(lines)
 
 
 def params_dict(params: Any) -> dict[str, Any]:

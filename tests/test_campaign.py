@@ -196,3 +196,11 @@ def test_batch_engine_matches_episode_engine(tmp_path: Path, reference_table: Pa
     spec = spec_from_dict(__import__("tomllib").loads(SMALL))
     run_campaign(expand(spec), tmp_path / "small.csv", engine="batch", chunk=9)
     assert _rows(tmp_path / "small.csv") == _rows(reference_table)
+
+
+def test_list_shows_every_generator_with_units(capsys) -> None:
+    from tasks.generators import GENERATORS
+
+    assert main(["--list"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {kind} " in out for kind in GENERATORS) and "density_per_km2 = 100.0 [1/km^2]" in out
