@@ -107,7 +107,12 @@ def plot_rates(series: dict, path: Path, xlabel: str, title: str, categorical: b
     laws = sorted(series)
     for j, law in enumerate(laws):
         pts = series[law]
-        xs = np.arange(len(pts)) + (j - (len(laws) - 1) / 2) * 0.08 if categorical else np.array([p[0] for p in pts])
+        shift = j - (len(laws) - 1) / 2          # dodge the laws sideways so equal rates stay visible
+        if categorical:
+            xs = np.arange(len(pts)) + shift * 0.08
+        else:
+            raw = np.array([p[0] for p in pts], dtype=float)
+            xs = raw + shift * 0.015 * (np.ptp(raw) or 1.0)
         y = np.array([p[1].estimate for p in pts])
         err = np.array([[p[1].estimate - p[1].low for p in pts], [p[1].high - p[1].estimate for p in pts]])
         ax.errorbar(xs, 100 * y, yerr=100 * err, marker="o", capsize=3, label=law)
