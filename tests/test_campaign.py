@@ -204,3 +204,13 @@ def test_list_shows_every_generator_with_units(capsys) -> None:
     assert main(["--list"]) == 0
     out = capsys.readouterr().out
     assert all(f"  {kind} " in out for kind in GENERATORS) and "density_per_km2 = 100.0 [1/km^2]" in out
+
+
+def test_record_failures_writes_rrd_only_for_failures(tmp_path: Path) -> None:
+    spec = spec_from_dict({"name": "rec", "laws": ["expansion_rate", "distance"], "seeds": 1, "generators": [
+        {"kind": "head_on", "params": {"length_m": 100.0, "speed": 5.0}}]})
+    run_campaign(expand(spec), tmp_path / "rec.csv", record="failures", record_dir=str(tmp_path / "rrd"))
+    rows = {r["law"]: r for r in read_table(tmp_path / "rec.csv")}
+    assert rows["distance"]["success"] == "false" and Path(rows["distance"]["recording"]).stat().st_size > 0
+    assert rows["expansion_rate"]["success"] == "true" and rows["expansion_rate"]["recording"] == ""
+    assert len(list((tmp_path / "rrd").glob("*.rrd"))) == 1
