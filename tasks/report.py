@@ -160,7 +160,7 @@ def campaign_section(results: Path, out: Path) -> list[str]:
     density = [r for r in rows if r["kind"] == "random_field" and r.get("gen.density_per_km2", "")]
     levels = sorted({r["level"] for r in rows})
     if density:
-        nominal = "nominal" if "nominal" in levels else levels[0]
+        nominal = next((n for n in ("nominal", "calm") if n in levels), levels[0])
         series = rate_series(density, "gen.density_per_km2", where={"level": nominal})
         png = plot_rates(series, out / "success_vs_density.png", "obstacle density (1/km^2)",
                          f"random_field, level {nominal}")

@@ -59,7 +59,9 @@ def cases(rows: list[dict[str, str]]) -> dict[tuple[str, ...], list[dict[str, st
     for r in rows:
         case = (r["generator"], r["level"], *(f"{k[4:]}={r[k]}" for k in keys if r.get(k, "") != ""))
         out[case].append(r)
-    return dict(sorted(out.items()))
+    def natural(case: tuple[str, ...]) -> tuple:
+        return tuple((0, _f(c.partition("=")[2]), c) if "=" in c else (1, 0.0, c) for c in case)
+    return dict(sorted(out.items(), key=lambda kv: natural(kv[0])))
 
 
 def summarize(rows: list[dict[str, str]]) -> tuple[list[Group], list[Paired]]:
