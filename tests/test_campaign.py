@@ -214,3 +214,18 @@ def test_record_failures_writes_rrd_only_for_failures(tmp_path: Path) -> None:
     assert rows["distance"]["success"] == "false" and Path(rows["distance"]["recording"]).stat().st_size > 0
     assert rows["expansion_rate"]["success"] == "true" and rows["expansion_rate"]["recording"] == ""
     assert len(list((tmp_path / "rrd").glob("*.rrd"))) == 1
+
+
+def test_wind_levels_apply_with_the_episode_seed() -> None:
+    spec = spec_from_dict({"seeds": 2, "generators": [{"kind": "head_on"}],
+                           "levels": {"calm": {}, "gusty": {"wind": {"mean": [0.0, 1.0], "turbulence": "light"}}}})
+    gusty = [c for c in expand(spec) if c["level"] == "gusty"]
+    scenarios = [build_scenario(c) for c in gusty]
+    for c, s in zip(gusty, scenarios):
+        assert s.wind.turbulence == "light" and s.wind.mean == (0.0, 1.0) and s.seed == c["seed"]
+    by_seed: dict = {}
+    for c, s in zip(gusty, scenarios):
+        by_seed.setdefault(c["seed"], set()).add(s)
+    assert all(len(v) == 1 for v in by_seed.values())  # every law: the same scenario, wind and seed
+    with pytest.raises(ValidationError, match="levels.bad.wind.turbulence"):
+        spec_from_dict({"levels": {"bad": {"wind": {"turbulence": "hurricane"}}}})
