@@ -74,6 +74,7 @@ class UavTask(control.Task):
         self._safety_distance = world.obstacle_radius + scenario.uav.safety_radius
         self._collision_distance = world.obstacle_radius + scenario.uav.radius
         self._step_at_airspeed = scenario.uav.speed * scenario.sim.control_period_s   # m per control step
+        self._yaw_dof = int(world.dof_adr[2])
         # x, y, yaw, x_dot, y_dot, yaw_rate: where they sit in [qpos, qvel]
         self._uav_state = np.concatenate([world.qpos_adr, world.model.nq + world.dof_adr])
 
@@ -129,7 +130,7 @@ class UavTask(control.Task):
         self.applied = commanded if math.isnan(commanded) else min(max(commanded, -self._limit), self._limit)
         physics.data.ctrl[self.world.actuator_yaw] = self.applied
         self.achieved = float("nan")
-        self._turn_rate_before = float(physics.data.qvel[self.world.dof_adr[2]])
+        self._turn_rate_before = float(physics.data.qvel[self._yaw_dof])
         if self._wind is not None:
             self._apply_wind(physics, float(self.observation.heading), self.position)
 
@@ -147,8 +148,7 @@ class UavTask(control.Task):
         # The previous observation's goal distance is d_g at the start of this step.
         previous, goal_before = self.position, float(self.observation.goal_distance)
         self._k += 1
-        self.achieved = (float(physics.data.qvel[self.world.dof_adr[2]]) - self._turn_rate_before) / \
-            self.scenario.sim.control_period_s
+        self.achieved = (float(physics.data.qvel[self._yaw_dof]) - self._turn_rate_before) / self._period
         self._sense(physics)
         goal_after = float(self.observation.goal_distance)
         self._reward = (goal_before - goal_after) / self._step_at_airspeed
