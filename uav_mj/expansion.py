@@ -1,7 +1,8 @@
 """Expansion-rate (theta_dot) estimators: turn a sequence of measured widths into a rate.
 
 An estimator is a small object with explicit state, reset per episode; `update` takes one frame and returns the
-rate per obstacle (rad/s, 0 while not visible or before a second frame).
+rate per obstacle (rad/s, 0 while not visible or before a second frame). The state may have leading batch dims
+(`shape=(episodes, obstacles)`, as `uav_mj.batch` uses it); `select` keeps the rows of episodes still running.
 """
 
 from __future__ import annotations
@@ -14,14 +15,20 @@ class FiniteDifference:
 
     name = "finite_difference"
 
-    def __init__(self, n_obstacles: int, dt: float) -> None:
+    def __init__(self, shape: int | tuple[int, ...], dt: float) -> None:
         self._dt = dt
-        self._n = n_obstacles
+        self._shape = shape
         self.reset()
 
     def reset(self) -> None:
-        self._previous = np.zeros(self._n)
-        self._had_previous = np.zeros(self._n, dtype=bool)
+        self._previous = np.zeros(self._shape)
+        self._had_previous = np.zeros(self._shape, dtype=bool)
+
+    def select(self, rows: np.ndarray) -> None:
+        """Keep only these rows (episodes) of a batched state, in this order."""
+        self._previous = self._previous[rows]
+        self._had_previous = self._had_previous[rows]
+        self._shape = self._previous.shape
 
     def update(self, width: np.ndarray, visible: np.ndarray) -> np.ndarray:
         both = visible & self._had_previous

@@ -29,13 +29,18 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
 
 
 def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Distance from each centre (N, 2) to the segment a-b (2,): exact for the straight chord flown in one step."""
-    ab = b - a
-    denom = float(ab @ ab)
-    # ndarray.clip: np.clip's kernel without its Python dispatch (this runs twice per control step).
-    t = np.zeros(len(centres)) if denom == 0.0 else ((centres - a) @ ab / denom).clip(0.0, 1.0)
-    gap = centres - (a + t[:, None] * ab)
-    return np.hypot(gap[:, 0], gap[:, 1])
+    """Distance from each centre (..., N, 2) to the segment a-b (..., 2): exact for the straight chord flown in one
+    step. Leading dims are a batch of episodes (uav_mj.batch); the arithmetic is elementwise (no BLAS dot), so an
+    episode's distances are bit-identical whether computed alone or in a batch."""
+    ab = b - a                                                   # (..., 2)
+    abx, aby = ab[..., None, 0], ab[..., None, 1]                # (..., 1)
+    denom = abx * abx + aby * aby
+    ax, ay = a[..., None, 0], a[..., None, 1]
+    cx, cy = centres[..., 0], centres[..., 1]                   # (..., N)
+    # ndarray.clip: np.clip's kernel without its Python dispatch (this runs every control step near an obstacle).
+    t = np.where(denom > 0.0, (((cx - ax) * abx + (cy - ay) * aby) / np.where(denom > 0.0, denom, 1.0)).clip(0.0, 1.0),
+                 0.0)
+    return np.hypot(cx - (ax + t * abx), cy - (ay + t * aby))
 
 
 def path_min_distance(xy: np.ndarray, centres: np.ndarray) -> np.ndarray:

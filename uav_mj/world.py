@@ -90,6 +90,16 @@ class UavPhysics(dm_mujoco.Physics):
         self.forward()
 
 
+def dynamics_key(scenario: Scenario) -> tuple:
+    """Everything of a scenario that `build` puts into the model's dynamics (obstacles are visual-only).
+
+    Scenarios with equal keys step bit-identically on one compiled model, which is how `uav_mj.batch` runs many
+    episodes on one `mujoco.batch.Batch`. Whoever makes `build` read another scenario field into the model adds it
+    here.
+    """
+    return (scenario.sim.timestep_s, scenario.actuator.max_yaw_accel)
+
+
 def build(scenario: Scenario) -> World:
     spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
     spec.option.timestep = scenario.sim.timestep_s

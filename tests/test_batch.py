@@ -1,0 +1,173 @@
+"""Oracle: batched lockstep evaluation (uav_mj.batch.run_batch) against the single-episode path (run_episode).
+
+Random scenarios from a seeded generator — obstacle fields of 0-4 cylinders (true and assumed radii), start, goal,
+heading, speed, sensor range, spare observation slots, actuator limit, timestep and control period, time limit —
+under random laws and parameters, all flown in one `run_batch` call (so groups of different dynamics and slot
+counts, and episodes of one group that end at different steps, are all exercised) and one by one through the
+dm_control environment. Every field of every record must be bit-identical, outcome and error message included.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+import pytest
+
+from controllers.registry import LAWS
+from uav_mj.batch import run_batch
+from uav_mj.env import make_environment
+from uav_mj.episode import run_episode
+from uav_mj.errors import ValidationError
+from uav_mj.observation import SteeringTerms
+from uav_mj.record import EpisodeRecord
+from uav_mj.scenario import Actuator, Goal, Obstacle, Scenario, SensorSpec, Sim, Uav
+
+SEED = 20261213
+CASES = 36
+RECORD_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name != "scenario"]
+
+
+def random_scenario(rng: np.random.Generator, index: int) -> Scenario:
+    """One valid scenario: obstacles scattered around the start-goal line, so that they matter."""
+    while True:
+        start = tuple(rng.uniform(-50.0, 50.0, 2))
+        bearing = rng.uniform(-math.pi, math.pi)
+        length = rng.uniform(60.0, 250.0)
+        goal = (start[0] + length * math.cos(bearing), start[1] + length * math.sin(bearing))
+        speed = float(rng.choice([0.9, rng.uniform(2.0, 20.0)]))
+        timestep = float(rng.choice([0.01, 0.005]))
+        period = timestep * int(rng.choice([1, 5, 10]))
+        obstacles = []
+        for _ in range(int(rng.integers(0, 5))):
+            along, across = rng.uniform(0.2, 0.9) * length, rng.normal(0.0, 15.0)
+            radius = float(rng.uniform(3.0, 25.0))
+            position = (start[0] + along * math.cos(bearing) - across * math.sin(bearing),
+                        start[1] + along * math.sin(bearing) + across * math.cos(bearing))
+            prior = None if rng.random() < 0.5 else float(radius * rng.uniform(0.25, 2.0))
+            obstacles.append(Obstacle(position=position, radius=radius, estimated_radius=prior))
+        try:
+            return Scenario(
+                name=f"random_{index}", goal=Goal(position=goal, radius=float(rng.uniform(0.5, 5.0))),
+                uav=Uav(start=start, heading_deg=float(rng.uniform(-180.0, 180.0)) if rng.random() < 0.3
+                        else math.degrees(bearing) + float(rng.normal(0.0, 10.0)), speed=speed,
+                        radius=float(rng.uniform(1.0, 6.0)), safety_radius=15.0),
+                obstacles=tuple(obstacles),
+                sensor=SensorSpec(range=float(rng.choice([1500.0, rng.uniform(20.0, 200.0)])),
+                                  slots=None if rng.random() < 0.6 else max(1, len(obstacles)) + int(rng.integers(0, 3))),
+                actuator=Actuator(max_yaw_accel=float(rng.choice([10.0, rng.uniform(0.2, 3.0)]))),
+                sim=Sim(timestep_s=timestep, control_period_s=period,
+                        time_limit_s=float(min(1.5 * length / speed, rng.uniform(5.0, 30.0)))))
+        except ValidationError:
+            continue                      # an obstacle on the start or the goal: draw again
+
+
+def random_law(rng: np.random.Generator):
+    law = LAWS[sorted(LAWS)[int(rng.integers(len(LAWS)))]]
+    kwargs = {"b": float(rng.uniform(1.0, 8.0)), "k_o": float(rng.uniform(2.0, 30.0)),
+              "c3": float(rng.uniform(1.0, 5.0))}
+    if law.name == "expansion_rate":
+        kwargs.update(k_e=float(rng.uniform(50.0, 2000.0)), clip_negative_rate=bool(rng.random() < 0.5))
+    elif law.name == "angular_width":
+        kwargs.update(c5_variant=str(rng.choice(["asin", "arctan"])),
+                      min_radius=None if rng.random() < 0.5 else float(rng.uniform(2.0, 20.0)))
+    else:
+        kwargs.update(c4=float(rng.uniform(0.005, 0.1)))
+    return law, law.Params(**kwargs)
+
+
+def assert_records_identical(batched: EpisodeRecord, single: EpisodeRecord) -> None:
+    assert batched.scenario == single.scenario
+    for name in RECORD_FIELDS:
+        got, want = getattr(batched, name), getattr(single, name)
+        if isinstance(want, np.ndarray):
+            assert got.shape == want.shape and got.dtype == want.dtype, (name, got.shape, want.shape)
+            assert np.array_equal(got, want, equal_nan=True), (
+                name, float(np.nanmax(np.abs(got.astype(float) - want.astype(float)))))
+        else:
+            assert got == want, (name, got, want)
+
+
+@pytest.fixture(scope="module")
+def random_cases():
+    rng = np.random.default_rng(SEED)
+    scenarios = [random_scenario(rng, i) for i in range(CASES)]
+    policies = [random_law(rng) for _ in range(CASES)]
+    return scenarios, policies, run_batch(scenarios, policies)
+
+
+def test_batch_matches_single_episodes_bit_for_bit(random_cases):
+    scenarios, policies, batched = random_cases
+    assert len(batched) == len(scenarios)
+    for scenario, (law, params), record in zip(scenarios, policies, batched):
+        single = run_episode(make_environment(scenario, law.policy(params)))
+        assert_records_identical(record, single)
+
+
+def test_the_random_cases_are_not_vacuous(random_cases):
+    """The cases must end every way but physics_error (tested below) and at many different steps."""
+    scenarios, policies, batched = random_cases
+    outcomes = {r.outcome for r in batched}
+    assert {"reached_goal", "collision", "timeout"} <= outcomes, outcomes
+    assert len({len(r.time) for r in batched}) > CASES // 2
+    assert len({(s.sim.timestep_s, s.sim.control_period_s, s.slots) for s in scenarios}) >= 4
+    assert {law.name for law, _ in policies} == set(LAWS)
+    assert any(r.visible.any() and (~r.visible).any() for r in batched)   # obstacles entering and leaving range
+
+
+def nan_after(law, params, goal_distance_m: float):
+    """A law that commands NaN once within `goal_distance_m` of the goal (per episode, batch-capable)."""
+    def policy(obs):
+        terms = law.terms(params, obs)
+        bad = np.asarray(obs.goal_distance) < goal_distance_m
+        return SteeringTerms(damping=np.where(bad, np.nan, terms.damping), goal=terms.goal,
+                             obstacles=terms.obstacles)
+    return policy
+
+
+def test_physics_errors_drop_out_with_the_single_path_record():
+    """Some episodes of one batch command NaN mid-flight (MuJoCo's BADCTRL): each ends as physics_error, with
+    dm_control's message, at the same step as run_episode; the others run on unaffected."""
+    rng = np.random.default_rng(SEED + 1)
+    scenarios = [random_scenario(rng, i) for i in range(8)]
+    law = LAWS["expansion_rate"]
+    policy = nan_after(law, law.Params(), goal_distance_m=40.0)
+    batched = run_batch(scenarios, policy)
+    singles = [run_episode(make_environment(s, policy)) for s in scenarios]
+    assert any(r.outcome == "physics_error" for r in singles)
+    assert any(r.outcome != "physics_error" for r in singles)
+    for b, s in zip(batched, singles):
+        assert_records_identical(b, s)
+        if s.outcome == "physics_error":
+            assert "BADCTRL" in b.error
+
+
+def test_results_do_not_depend_on_threads_or_on_the_batch(random_cases):
+    scenarios, policies, batched = random_cases
+    pick = list(range(0, CASES, 5))
+    alone = run_batch([scenarios[i] for i in pick], [policies[i] for i in pick], nthread=2)
+    for i, record in zip(pick, alone):
+        assert_records_identical(record, batched[i])
+
+
+def test_one_policy_for_all_and_law_params_pairs_are_equivalent():
+    rng = np.random.default_rng(SEED + 2)
+    scenarios = [random_scenario(rng, i) for i in range(4)]
+    law = LAWS["angular_width"]
+    params = law.Params()
+    by_pair = run_batch(scenarios, (law, params))
+    by_policy = run_batch(scenarios, law.policy(params))
+    for a, b in zip(by_pair, by_policy):
+        assert_records_identical(a, b)
+
+
+def test_bad_arguments_are_rejected():
+    rng = np.random.default_rng(SEED + 3)
+    scenarios = [random_scenario(rng, i) for i in range(2)]
+    law = LAWS["distance"]
+    with pytest.raises(ValueError, match="2 scenarios but 3 policies"):
+        run_batch(scenarios, [(law, law.Params())] * 3)
+    with pytest.raises(TypeError, match="policy must be"):
+        run_batch(scenarios, ["not a policy", "either"])
+    assert run_batch([], (law, law.Params())) == []

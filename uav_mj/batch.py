@@ -1,0 +1,331 @@
+"""Batched lockstep evaluation: many episodes at once, real MuJoCo physics, the same records as `run_episode`.
+
+`run_batch(scenarios, policies)` flies every scenario under its policy and returns one `EpisodeRecord` each, equal
+to what `run_episode(make_environment(scenario, policy))` records — bit for bit (tests/test_batch.py checks it over
+many random scenarios). The single-episode dm_control path stays the reference and the RL-facing API; this is the
+fast path for campaigns that use the geometric sensor.
+
+How: episodes that share the model's dynamics (`world.dynamics_key`: the timestep and the actuator limit —
+obstacles are visual-only) and the control period and the observation's slot count are one *group*, stepped by one
+`mujoco.batch.Batch` in lockstep, one `Batch.step(nstep=substeps)` per control period (MuJoCo's thread pool, no
+Python per episode). Around it, per control period and vectorised over the group's running episodes in numpy: the
+geometric sensor (`sensors.geometric`), the finite-difference estimator (`expansion.FiniteDifference`), the
+steering laws (their `terms` take leading batch dims), the actuator limit, the collision and goal checks
+(`geometry.segment_distance`) and the time limit — the very functions the single path calls, on arrays with a
+leading episode dim. An episode that ends (goal, collision, time limit, physics error) drops out of the running set.
+
+Physics errors are read per episode as dm_control reads them: any MuJoCo warning counter that rose during the step
+(`Batch.warning`), or a non-finite state, ends that episode as `physics_error` with dm_control's message.
+
+Memory: each episode's record is preallocated for its time limit, as `run_episode` does (about
+(7 + 2 + 9 x slots) x 8 bytes per control step), so a group holds episodes x steps of that; batch a big campaign in
+chunks of scenarios.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Sequence, Union
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from uav_mj import world as world_module
+from uav_mj.expansion import FiniteDifference
+from uav_mj.geometry import segment_distance, wrap_angle
+from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.record import EpisodeRecord
+from uav_mj.scenario import Scenario
+from uav_mj.sensors import geometric
+from uav_mj.task import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
+
+Policy = Callable[[Observation], SteeringTerms]
+# A policy over observations with leading batch dims, or a (law, params) pair: any object with
+# `terms(params, obs) -> SteeringTerms` (controllers.registry.Law) and its parameters.
+PolicySpec = Union[Policy, tuple[Any, Any]]
+
+# dm_control's message for a step that raised MuJoCo warnings (dm_control.mujoco.engine), reproduced exactly.
+_INVALID_PHYSICS_STATE = "Physics state is invalid. Warning(s) raised: {warning_names}"
+_WARNING_NAMES = list(mujoco.mjtWarning.__members__)
+_NON_FINITE = "non-finite state: qpos/qvel contain NaN or Inf"   # uav_mj.task's backstop message
+
+# Padding for groups whose scenarios have fewer obstacles than slots: never visible, never hit, finite values.
+_PAD_XY, _PAD_RADIUS, _PAD_THRESHOLD = 1.0e12, 0.0, -1.0
+
+_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "damping_term", "goal_term")
+_PER_SLOT = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
+             "true_distance", "true_bearing", "true_width", "true_width_rate")
+
+
+def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[PolicySpec],
+              nthread: int = 1) -> list[EpisodeRecord]:
+    """Fly every scenario to its end under its policy; one record per scenario, in order.
+
+    `policies`: one for all scenarios, or one per scenario. A policy is a callable `Observation -> SteeringTerms`
+    that accepts leading batch dims (every law's `policy(params)` does), or a `(law, params)` pair. Episodes with
+    the same policy object (or an equal `(law, params)`) are evaluated by one vectorised call per control step.
+    `nthread`: threads of the MuJoCo batch (default 1; 0: all CPUs); the results do not depend on it.
+    """
+    scenarios = list(scenarios)
+    if _is_single(policies):
+        policies = [policies] * len(scenarios)
+    policies = list(policies)
+    if len(policies) != len(scenarios):
+        raise ValueError(f"got {len(scenarios)} scenarios but {len(policies)} policies: pass one policy, or one "
+                         "per scenario")
+    keys, fns = [], {}
+    for spec in policies:
+        key, fn = _policy(spec)
+        keys.append(key)
+        fns.setdefault(key, fn)
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(scenarios):
+        groups.setdefault((world_module.dynamics_key(s), s.sim.control_period_s, s.slots), []).append(i)
+    records: list[EpisodeRecord | None] = [None] * len(scenarios)
+    for members in groups.values():
+        group = _Group([scenarios[i] for i in members], [keys[i] for i in members], fns, nthread)
+        for i, record in zip(members, group.run()):
+            records[i] = record
+    return records  # type: ignore[return-value]
+
+
+def _is_single(policies: Any) -> bool:
+    if callable(policies):
+        return True
+    return isinstance(policies, tuple) and len(policies) == 2 and hasattr(policies[0], "terms")
+
+
+def _policy(spec: PolicySpec) -> tuple[Any, Policy]:
+    if callable(spec):
+        return ("policy", id(spec)), spec
+    if isinstance(spec, tuple) and len(spec) == 2 and hasattr(spec[0], "terms"):
+        law, params = spec
+        try:
+            hash(params)
+            key = ("law", law.terms, params)
+        except TypeError:                       # unhashable parameters: this pair alone
+            key = ("law", law.terms, id(params))
+        return key, lambda obs, _terms=law.terms, _params=params: _terms(_params, obs)
+    raise TypeError(f"a policy must be a callable Observation -> SteeringTerms or a (law, params) pair, got {spec!r}")
+
+
+@dataclass
+class _Lanes:
+    """Per-episode constants of a group, (M, ...) arrays, re-sliced to the running episodes when one ends."""
+
+    obstacle_xy: np.ndarray        # (M, S, 2) m, padded
+    radius: np.ndarray             # (M, S) m, true (0 in padding)
+    assumed: np.ndarray            # (M, S) m, size priors (0 in padding: the observation's empty slots)
+    range_m: np.ndarray            # (M, S) m, sensing range (-1 in padding: never visible)
+    collision: np.ndarray          # (M, S) m, obstacle radius + UAV radius (-1 in padding)
+    goal: np.ndarray               # (M, 2) m
+    goal_radius: np.ndarray        # (M,) m
+    uav_radius: np.ndarray         # (M,) m
+    limit: np.ndarray              # (M,) rad/s^2
+
+    def take(self, rows: np.ndarray) -> _Lanes:
+        return _Lanes(**{k: v[rows] for k, v in vars(self).items()})
+
+
+class _Group:
+    """Episodes sharing dynamics, control period and slot count: one Batch, stepped in lockstep."""
+
+    def __init__(self, scenarios: list[Scenario], keys: list[Any], fns: dict[Any, Policy], nthread: int) -> None:
+        self.scenarios = scenarios
+        self.keys = keys
+        self.fns = fns
+        m = len(scenarios)
+        first = scenarios[0]
+        self.slots = first.slots
+        self.substeps = first.substeps
+        # The dynamics model: the first scenario without its (visual-only) obstacles.
+        self.world = world_module.build(replace(first, obstacles=(), sensor=replace(first.sensor, slots=None)))
+        self.batch = mujoco.batch.Batch(self.world.model, nsim=m, nthread=nthread)
+        timestep = self.world.model.opt.timestep
+        period = self.substeps * timestep           # dm_control's control_timestep()
+        self.period = first.sim.control_period_s
+        # dm_control.rl.control.Environment: the episode ends once step_count >= time_limit / control_timestep.
+        self.step_limit = np.array([s.time_limit_s / period for s in scenarios])
+        self.capacity = np.array([math.ceil(s.time_limit_s / period - 1e-9) + 2 for s in scenarios])
+        self.lanes = self._lanes(scenarios)
+
+    def _lanes(self, scenarios: list[Scenario]) -> _Lanes:
+        m, slots = len(scenarios), self.slots
+        xy = np.full((m, slots, 2), _PAD_XY)
+        radius = np.full((m, slots), _PAD_RADIUS)
+        assumed = np.zeros((m, slots))
+        range_m = np.full((m, slots), _PAD_THRESHOLD)
+        collision = np.full((m, slots), _PAD_THRESHOLD)
+        for i, s in enumerate(scenarios):
+            n = len(s.obstacles)
+            if n:
+                xy[i, :n] = [o.position for o in s.obstacles]
+                radius[i, :n] = [o.radius for o in s.obstacles]
+                assumed[i, :n] = [o.assumed_radius for o in s.obstacles]
+                range_m[i, :n] = s.sensor.range
+                collision[i, :n] = radius[i, :n] + s.uav.radius
+        return _Lanes(obstacle_xy=xy, radius=radius, assumed=assumed, range_m=range_m, collision=collision,
+                      goal=np.array([s.goal.position for s in scenarios], dtype=float),
+                      goal_radius=np.array([s.goal.radius for s in scenarios]),
+                      uav_radius=np.array([s.uav.radius for s in scenarios]),
+                      limit=np.array([s.actuator.max_yaw_accel for s in scenarios]))
+
+    # ---------------------------------------------------------------------------------------------------------
+    def run(self) -> list[EpisodeRecord]:
+        m, slots, w, b = len(self.scenarios), self.slots, self.world, self.batch
+        cap = int(self.capacity.max())
+        rec = {k: np.full((m, cap), np.nan) for k in _PER_STEP}
+        rec.update({k: np.full((m, cap, slots), np.nan) for k in _PER_SLOT})
+        rec["xy"] = np.full((m, cap, 2), np.nan)
+        self.rec = rec
+        self.rows = np.zeros(m, dtype=int)
+        self.outcome: list[str | None] = [None] * m
+        self.error: list[str | None] = [None] * m
+
+        qpos, qvel, ctrl, time = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl"), b.bind("time")
+        warning = b.warning[..., 1]                  # (M, mjNWARNING) counters (mjWarningStat.number)
+        ix, iy, iyaw = w.qpos_adr
+        vx, vy, vyaw = w.dof_adr
+        # UavTask.initialize_episode: start pose, velocity along the heading, servo targets; the rest as reset.
+        heading = np.deg2rad([s.uav.heading_deg for s in self.scenarios])
+        speed = np.array([s.uav.speed for s in self.scenarios])
+        qpos[:, ix] = [s.uav.start[0] for s in self.scenarios]
+        qpos[:, iy] = [s.uav.start[1] for s in self.scenarios]
+        qpos[:, iyaw] = heading
+        qvel[:, vx] = speed * np.cos(heading)
+        qvel[:, vy] = speed * np.sin(heading)
+        qvel[:, vyaw] = 0.0
+        ctrl[:, w.actuator_airspeed] = speed
+        ctrl[:, w.actuator_sideslip] = 0.0
+        ctrl[:, w.actuator_yaw] = 0.0
+        time[:] = 0.0
+
+        active = np.arange(m)                        # running episodes, ascending
+        lanes = self.lanes
+        estimator = FiniteDifference((m, slots), self.period)
+        groups = self._policy_groups(active)
+        position, observation = self._sense(active, lanes, estimator, qpos, qvel, time, k=0)
+        k = 0
+        while len(active):
+            # -- steer (UavTask.before_step), one vectorised call per policy group
+            commanded = np.empty(len(active))
+            damping, goal_term = np.full(len(active), np.nan), np.full(len(active), np.nan)
+            obstacle_terms = np.full((len(active), slots), np.nan)
+            for key, rows in groups:
+                obs = observation if rows is None else _take(observation, rows)
+                terms = self.fns[key](obs)
+                sel = slice(None) if rows is None else rows
+                commanded[sel] = terms.total
+                damping[sel], goal_term[sel] = terms.damping, terms.goal
+                obstacle_terms[sel] = terms.obstacles
+            # NaN passes through unclipped (MuJoCo flags it), as in the single path.
+            applied = np.clip(commanded, -lanes.limit, lanes.limit)
+            rec["commanded"][active, k] = commanded
+            rec["applied"][active, k] = applied
+            rec["damping_term"][active, k] = damping
+            rec["goal_term"][active, k] = goal_term
+            rec["obstacle_terms"][active, k] = obstacle_terms
+            ctrl[active, w.actuator_yaw] = applied
+
+            # -- physics: one Batch call for the control period
+            failed = np.zeros(len(active), dtype=bool)
+            try:
+                b.step(ids=active, nstep=self.substeps)
+            except mujoco.batch.SimulationError as exc:
+                failed |= np.isin(active, exc.ids)
+                for i in active[failed]:
+                    self.error[i] = b.error(int(i)) or str(exc)
+            warned = warning[active].any(axis=1) & ~failed
+            for i in active[warned]:
+                names = np.compress(warning[i] > 0, _WARNING_NAMES[: warning.shape[1]])
+                self.error[i] = _INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
+            failed |= warned
+            state = np.concatenate((qpos[active], qvel[active]), axis=1)
+            non_finite = ~np.isfinite(state).all(axis=1) & ~failed
+            for i in active[non_finite]:
+                self.error[i] = _NON_FINITE
+            failed |= non_finite
+            for i in active[failed]:
+                self.outcome[i] = PHYSICS_ERROR
+                self.rows[i] = k + 1                 # the command row of the failed step, no new state
+            if failed.any():
+                keep = ~failed
+                active, lanes, position = active[keep], lanes.take(keep), position[keep]
+                estimator.select(np.flatnonzero(keep))
+                groups = self._policy_groups(active)
+                if not len(active):
+                    break
+
+            # -- sense the new state, then the Task's checks (UavTask.after_step) and the time limit
+            previous = position
+            position, observation = self._sense(active, lanes, estimator, qpos, qvel, time, k=k + 1)
+            distance = segment_distance(previous, position, lanes.obstacle_xy)
+            collided = (distance <= lanes.collision).any(axis=1)
+            reached = ~collided & (segment_distance(previous, position, lanes.goal[:, None, :])[:, 0]
+                                   <= lanes.goal_radius)
+            timed_out = (k + 1) >= self.step_limit[active]
+            done = collided | reached | timed_out
+            for j in np.flatnonzero(done):
+                i = active[j]
+                self.outcome[i] = COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT
+                self.rows[i] = k + 2
+            k += 1
+            if done.any():
+                keep = ~done
+                active, lanes, position = active[keep], lanes.take(keep), position[keep]
+                observation = _take(observation, keep)
+                estimator.select(np.flatnonzero(keep))
+                groups = self._policy_groups(active)
+        return [self._record(i) for i in range(m)]
+
+    def _policy_groups(self, active: np.ndarray) -> list[tuple[Any, np.ndarray | None]]:
+        """(policy key, rows of `active` it steers) per policy; rows None when one policy steers them all."""
+        keys = [self.keys[i] for i in active]
+        unique = list(dict.fromkeys(keys))
+        if len(unique) == 1:
+            return [(unique[0], None)]
+        return [(key, np.array([j for j, k in enumerate(keys) if k == key])) for key in unique]
+
+    def _sense(self, active, lanes: _Lanes, estimator: FiniteDifference, qpos, qvel, time, k: int):
+        """UavTask._sense + _observe for the running episodes, and their state row k of the records."""
+        w, rec = self.world, self.rec
+        q, v = qpos[active], qvel[active]
+        position = q[:, w.qpos_adr[:2]]
+        reading = geometric(position, v[:, w.dof_adr[:2]], lanes.obstacle_xy, lanes.radius, lanes.range_m)
+        width_rate = estimator.update(reading.width, reading.visible)
+        heading, turn_rate = q[:, w.qpos_adr[2]], v[:, w.dof_adr[2]]
+        to_goal = lanes.goal - position
+        observation = Observation(
+            heading=wrap_angle(heading), turn_rate=turn_rate,
+            goal_bearing=np.arctan2(to_goal[:, 1], to_goal[:, 0]),
+            goal_distance=np.hypot(to_goal[:, 0], to_goal[:, 1]),
+            uav_radius=lanes.uav_radius,
+            obstacle_visible=reading.visible.astype(float), obstacle_bearing=reading.bearing,
+            obstacle_width=reading.width, obstacle_width_rate=width_rate,
+            obstacle_assumed_radius=lanes.assumed)
+        rec["time"][active, k] = time[active]
+        rec["xy"][active, k] = position
+        rec["heading"][active, k] = observation.heading
+        rec["turn_rate"][active, k] = turn_rate
+        rec["visible"][active, k] = reading.visible
+        rec["bearing"][active, k] = reading.bearing
+        rec["width"][active, k] = reading.width
+        rec["width_rate"][active, k] = width_rate
+        rec["true_distance"][active, k] = reading.true_distance
+        rec["true_bearing"][active, k] = reading.true_bearing
+        rec["true_width"][active, k] = reading.true_width
+        rec["true_width_rate"][active, k] = reading.true_width_rate
+        return position, observation
+
+    def _record(self, i: int) -> EpisodeRecord:
+        s, rows, n = self.scenarios[i], int(self.rows[i]), len(self.scenarios[i].obstacles)
+        cut = {k: v[i, :rows].copy() for k, v in self.rec.items() if k in _PER_STEP or k == "xy"}
+        cut.update({k: self.rec[k][i, :rows, :n].copy() for k in _PER_SLOT})
+        cut["visible"] = cut["visible"] > 0.5
+        return EpisodeRecord(scenario=s, outcome=self.outcome[i], error=self.error[i], **cut)
+
+
+def _take(obs: Observation, rows: np.ndarray) -> Observation:
+    return Observation(**{k: v[rows] for k, v in vars(obs).items()})
