@@ -124,6 +124,7 @@ class _Lanes:
     goal_radius: np.ndarray        # (M,) m
     uav_radius: np.ndarray         # (M,) m
     limit: np.ndarray              # (M,) rad/s^2
+    step_limit: np.ndarray         # (M,) control steps: dm_control's time_limit / control_timestep
 
     def take(self, rows: np.ndarray) -> _Lanes:
         return _Lanes(**{k: v[rows] for k, v in vars(self).items()})
@@ -170,15 +171,17 @@ class _Group:
                       goal=np.array([s.goal.position for s in scenarios], dtype=float),
                       goal_radius=np.array([s.goal.radius for s in scenarios]),
                       uav_radius=np.array([s.uav.radius for s in scenarios]),
-                      limit=np.array([s.actuator.max_yaw_accel for s in scenarios]))
+                      limit=np.array([s.actuator.max_yaw_accel for s in scenarios]),
+                      step_limit=self.step_limit)
 
     # ---------------------------------------------------------------------------------------------------------
     def run(self) -> list[EpisodeRecord]:
         m, slots, w, b = len(self.scenarios), self.slots, self.world, self.batch
         cap = int(self.capacity.max())
-        rec = {k: np.full((m, cap), np.nan) for k in _PER_STEP}
-        rec.update({k: np.full((m, cap, slots), np.nan) for k in _PER_SLOT})
-        rec["xy"] = np.full((m, cap, 2), np.nan)
+        # Time-major (step, episode, ...): each control step writes one contiguous row block.
+        rec = {k: np.full((cap, m), np.nan) for k in _PER_STEP}
+        rec.update({k: np.full((cap, m, slots), np.nan) for k in _PER_SLOT})
+        rec["xy"] = np.full((cap, m, 2), np.nan)
         self.rec = rec
         self.rows = np.zeros(m, dtype=int)
         self.outcome: list[str | None] = [None] * m
@@ -203,46 +206,49 @@ class _Group:
         time[:] = 0.0
 
         active = np.arange(m)                        # running episodes, ascending
+        cols = slice(None)                           # `active` as an index: a plain slice while all are running
         lanes = self.lanes
         estimator = FiniteDifference((m, slots), self.period)
         groups = self._policy_groups(active)
-        position, observation = self._sense(active, lanes, estimator, qpos, qvel, time, k=0)
+        position, observation = self._sense(cols, lanes, estimator, qpos, qvel, time, k=0)
         k = 0
         while len(active):
             # -- steer (UavTask.before_step), one vectorised call per policy group
-            commanded = np.empty(len(active))
-            damping, goal_term = np.full(len(active), np.nan), np.full(len(active), np.nan)
-            obstacle_terms = np.full((len(active), slots), np.nan)
-            for key, rows in groups:
-                obs = observation if rows is None else _take(observation, rows)
-                terms = self.fns[key](obs)
-                sel = slice(None) if rows is None else rows
-                commanded[sel] = terms.total
-                damping[sel], goal_term[sel] = terms.damping, terms.goal
-                obstacle_terms[sel] = terms.obstacles
+            if len(groups) == 1:
+                terms = self.fns[groups[0][0]](observation)
+                commanded, damping, goal_term = terms.total, terms.damping, terms.goal
+                obstacle_terms = terms.obstacles
+            else:
+                commanded = np.empty(len(active))
+                damping, goal_term = np.empty(len(active)), np.empty(len(active))
+                obstacle_terms = np.empty((len(active), slots))
+                for key, rows in groups:
+                    terms = self.fns[key](_take(observation, rows))
+                    commanded[rows], damping[rows], goal_term[rows] = terms.total, terms.damping, terms.goal
+                    obstacle_terms[rows] = terms.obstacles
             # NaN passes through unclipped (MuJoCo flags it), as in the single path.
             applied = np.clip(commanded, -lanes.limit, lanes.limit)
-            rec["commanded"][active, k] = commanded
-            rec["applied"][active, k] = applied
-            rec["damping_term"][active, k] = damping
-            rec["goal_term"][active, k] = goal_term
-            rec["obstacle_terms"][active, k] = obstacle_terms
-            ctrl[active, w.actuator_yaw] = applied
+            rec["commanded"][k, cols] = commanded
+            rec["applied"][k, cols] = applied
+            rec["damping_term"][k, cols] = damping
+            rec["goal_term"][k, cols] = goal_term
+            rec["obstacle_terms"][k, cols] = obstacle_terms
+            ctrl[cols, w.actuator_yaw] = applied
 
             # -- physics: one Batch call for the control period
             failed = np.zeros(len(active), dtype=bool)
             try:
-                b.step(ids=active, nstep=self.substeps)
+                b.step(ids=None if isinstance(cols, slice) else active, nstep=self.substeps)
             except mujoco.batch.SimulationError as exc:
                 failed |= np.isin(active, exc.ids)
                 for i in active[failed]:
                     self.error[i] = b.error(int(i)) or str(exc)
-            warned = warning[active].any(axis=1) & ~failed
+            warned = warning[cols].any(axis=1) & ~failed
             for i in active[warned]:
                 names = np.compress(warning[i] > 0, _WARNING_NAMES[: warning.shape[1]])
                 self.error[i] = _INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
             failed |= warned
-            state = np.concatenate((qpos[active], qvel[active]), axis=1)
+            state = np.concatenate((qpos[cols], qvel[cols]), axis=1)
             non_finite = ~np.isfinite(state).all(axis=1) & ~failed
             for i in active[non_finite]:
                 self.error[i] = _NON_FINITE
@@ -253,6 +259,7 @@ class _Group:
             if failed.any():
                 keep = ~failed
                 active, lanes, position = active[keep], lanes.take(keep), position[keep]
+                cols = active
                 estimator.select(np.flatnonzero(keep))
                 groups = self._policy_groups(active)
                 if not len(active):
@@ -260,12 +267,12 @@ class _Group:
 
             # -- sense the new state, then the Task's checks (UavTask.after_step) and the time limit
             previous = position
-            position, observation = self._sense(active, lanes, estimator, qpos, qvel, time, k=k + 1)
+            position, observation = self._sense(cols, lanes, estimator, qpos, qvel, time, k=k + 1)
             distance = segment_distance(previous, position, lanes.obstacle_xy)
             collided = (distance <= lanes.collision).any(axis=1)
             reached = ~collided & (segment_distance(previous, position, lanes.goal[:, None, :])[:, 0]
                                    <= lanes.goal_radius)
-            timed_out = (k + 1) >= self.step_limit[active]
+            timed_out = (k + 1) >= lanes.step_limit
             done = collided | reached | timed_out
             for j in np.flatnonzero(done):
                 i = active[j]
@@ -276,6 +283,7 @@ class _Group:
                 keep = ~done
                 active, lanes, position = active[keep], lanes.take(keep), position[keep]
                 observation = _take(observation, keep)
+                cols = active
                 estimator.select(np.flatnonzero(keep))
                 groups = self._policy_groups(active)
         return [self._record(i) for i in range(m)]
@@ -286,12 +294,12 @@ class _Group:
         unique = list(dict.fromkeys(keys))
         if len(unique) == 1:
             return [(unique[0], None)]
-        return [(key, np.array([j for j, k in enumerate(keys) if k == key])) for key in unique]
+        return [(key, np.array([j for j, k in enumerate(keys) if k == key], dtype=int)) for key in unique]
 
-    def _sense(self, active, lanes: _Lanes, estimator: FiniteDifference, qpos, qvel, time, k: int):
-        """UavTask._sense + _observe for the running episodes, and their state row k of the records."""
+    def _sense(self, cols, lanes: _Lanes, estimator: FiniteDifference, qpos, qvel, time, k: int):
+        """UavTask._sense + _observe for the running episodes (`cols`), and their state row k of the records."""
         w, rec = self.world, self.rec
-        q, v = qpos[active], qvel[active]
+        q, v = qpos[cols], qvel[cols]
         position = q[:, w.qpos_adr[:2]]
         reading = geometric(position, v[:, w.dof_adr[:2]], lanes.obstacle_xy, lanes.radius, lanes.range_m)
         width_rate = estimator.update(reading.width, reading.visible)
@@ -305,24 +313,24 @@ class _Group:
             obstacle_visible=reading.visible.astype(float), obstacle_bearing=reading.bearing,
             obstacle_width=reading.width, obstacle_width_rate=width_rate,
             obstacle_assumed_radius=lanes.assumed)
-        rec["time"][active, k] = time[active]
-        rec["xy"][active, k] = position
-        rec["heading"][active, k] = observation.heading
-        rec["turn_rate"][active, k] = turn_rate
-        rec["visible"][active, k] = reading.visible
-        rec["bearing"][active, k] = reading.bearing
-        rec["width"][active, k] = reading.width
-        rec["width_rate"][active, k] = width_rate
-        rec["true_distance"][active, k] = reading.true_distance
-        rec["true_bearing"][active, k] = reading.true_bearing
-        rec["true_width"][active, k] = reading.true_width
-        rec["true_width_rate"][active, k] = reading.true_width_rate
+        rec["time"][k, cols] = time[cols]
+        rec["xy"][k, cols] = position
+        rec["heading"][k, cols] = observation.heading
+        rec["turn_rate"][k, cols] = turn_rate
+        rec["visible"][k, cols] = reading.visible
+        rec["bearing"][k, cols] = reading.bearing
+        rec["width"][k, cols] = reading.width
+        rec["width_rate"][k, cols] = width_rate
+        rec["true_distance"][k, cols] = reading.true_distance
+        rec["true_bearing"][k, cols] = reading.true_bearing
+        rec["true_width"][k, cols] = reading.true_width
+        rec["true_width_rate"][k, cols] = reading.true_width_rate
         return position, observation
 
     def _record(self, i: int) -> EpisodeRecord:
         s, rows, n = self.scenarios[i], int(self.rows[i]), len(self.scenarios[i].obstacles)
-        cut = {k: v[i, :rows].copy() for k, v in self.rec.items() if k in _PER_STEP or k == "xy"}
-        cut.update({k: self.rec[k][i, :rows, :n].copy() for k in _PER_SLOT})
+        cut = {k: v[:rows, i].copy() for k, v in self.rec.items() if k in _PER_STEP or k == "xy"}
+        cut.update({k: self.rec[k][:rows, i, :n].copy() for k in _PER_SLOT})
         cut["visible"] = cut["visible"] > 0.5
         return EpisodeRecord(scenario=s, outcome=self.outcome[i], error=self.error[i], **cut)
 
