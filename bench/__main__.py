@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import sys
 import time
 
-import bench.disturbance_overhead  # noqa: F401  (registers P4)
-import bench.campaign_measures  # noqa: F401  (registers C1, C2)
-from bench.measures import MEASURES, Bench
+# Headless, as the Makefile and the tests: set before mujoco / dm_control are first imported (else dm_control tries
+# glfw and warns that there is no DISPLAY).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import bench.disturbance_overhead  # noqa: E402,F401  (registers P4)
+import bench.campaign_measures  # noqa: E402,F401  (registers C1, C2)
+from bench.measures import MEASURES, Bench  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import operator
+import os
+import tempfile
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Callable
 
 import mujoco
@@ -21,9 +24,11 @@ from bench import baseline
 from bench.timing import side_by_side
 from controllers.registry import LAWS
 from tasks.registry import TASKS
+from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.record import EpisodeRecord
+from uav_mj.recording import save_recording
 
 TASK, LAW = "two_obstacles", "expansion_rate"
 QUICK_TIME_LIMIT_S = 500.0  # --quick: the first 500 s of the 1126 s episode (past the first obstacle, x = 400 m)
@@ -121,3 +126,52 @@ def versus_plain_python(b: Bench) -> tuple[float, str]:
     return wall / base_wall, (
         f"episode {wall:.3f} s ({len(record.time)} control steps, {record.outcome}) vs plain numpy Euler loop "
         f"{base_wall:.3f} s ({len(path)} control steps, bench/baseline.py); max track gap {gap * 1e3:.1f} mm")
+
+
+# ---------------------------------------------------------------------------------------------------- batched, recording
+
+# P3: episodes per run_batch call (all the same scenario and law, as a campaign's repeated runs would be).
+BATCH_EPISODES, QUICK_BATCH_EPISODES = 64, 32
+BATCH_REPEATS = 2  # at most: a batched run is N episodes long
+
+
+@measure("P3", "<=0.2")
+def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
+    n = QUICK_BATCH_EPISODES if b.quick else BATCH_EPISODES
+    scenarios, policy = [b.scenario] * n, (b.law, b.law.Params())
+    timed = side_by_side(min(b.repeats, BATCH_REPEATS),
+                         batched=lambda: run_batch(scenarios, policy, nthread=1),
+                         baseline=lambda: baseline.fly(b.scenario, b.law.Params()))
+    (wall, records), (base_wall, path) = timed["batched"], timed["baseline"]
+    _, single = b.core["episode"]
+    identical = all(np.array_equal(getattr(r, f.name), getattr(single, f.name), equal_nan=True)
+                    for r in records for f in dataclasses.fields(EpisodeRecord)
+                    if isinstance(getattr(single, f.name), np.ndarray))
+    per_episode = wall / n
+    steps = len(single.time) - 1
+    raw_wall, raw_steps = b.core["raw"]
+    physics_us = raw_wall / raw_steps * b.scenario.substeps * 1e6
+    threads = ""
+    if not b.quick:
+        cpus = os.cpu_count() or 1
+        all_wall, _ = side_by_side(1, fn=lambda: run_batch(scenarios, policy, nthread=0))["fn"]
+        threads = f"; on all {cpus} CPUs (nthread=0) {all_wall / n:.3f} s per episode = {all_wall / n / base_wall:.3f}"
+    return per_episode / base_wall, (
+        f"run_batch of {n} x {TASK}/{LAW} on 1 thread: {wall:.2f} s = {per_episode:.3f} s per episode, "
+        f"{per_episode / steps * 1e6:.1f} us per episode-control-step (of which {b.scenario.substeps} raw mj_steps "
+        f"cost {physics_us:.1f} us: the floor is {physics_us / (base_wall / len(path) * 1e6):.2f}) vs plain numpy loop "
+        f"{base_wall:.3f} s per episode{threads}; every record bit-identical to run_episode: {identical}")
+
+
+@measure("P6", "<=0.1")
+def recording_overhead(b: Bench) -> tuple[float, str]:
+    wall, record = b.core["episode"]
+    params = dataclasses.asdict(b.law.Params())
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "bench.rrd"
+        save_wall, _ = side_by_side(b.repeats, fn=lambda: save_recording(record, path, controller=LAW,
+                                                                        params=params))["fn"]
+        size = path.stat().st_size
+    return save_wall / wall, (
+        f"save_recording of the {len(record.time)}-row episode record: {save_wall:.3f} s ({size / 1e6:.1f} MB .rrd) "
+        f"vs its run_episode {wall:.3f} s")

@@ -39,7 +39,7 @@ from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.record import EpisodeRecord
 from uav_mj.scenario import Scenario
 from uav_mj.sensors import geometric
-from uav_mj.task import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
+from uav_mj.task import COLLISION, NEAR_MARGIN_M, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
 
 Policy = Callable[[Observation], SteeringTerms]
 # A policy over observations with leading batch dims, or a (law, params) pair: any object with
@@ -210,7 +210,7 @@ class _Group:
         lanes = self.lanes
         estimator = FiniteDifference((m, slots), self.period)
         groups = self._policy_groups(active)
-        position, observation = self._sense(cols, lanes, estimator, qpos, qvel, time, k=0)
+        position, observation, _ = self._sense(cols, lanes, estimator, qpos, qvel, time, k=0)
         k = 0
         while len(active):
             # -- steer (UavTask.before_step), one vectorised call per policy group
@@ -236,27 +236,16 @@ class _Group:
             ctrl[cols, w.actuator_yaw] = applied
 
             # -- physics: one Batch call for the control period
-            failed = np.zeros(len(active), dtype=bool)
             try:
                 b.step(ids=None if isinstance(cols, slice) else active, nstep=self.substeps)
+                errors = None
             except mujoco.batch.SimulationError as exc:
-                failed |= np.isin(active, exc.ids)
+                errors = exc
+            failed = self._failures(active, cols, errors, qpos, qvel, warning)
+            if failed is not None:
                 for i in active[failed]:
-                    self.error[i] = b.error(int(i)) or str(exc)
-            warned = warning[cols].any(axis=1) & ~failed
-            for i in active[warned]:
-                names = np.compress(warning[i] > 0, _WARNING_NAMES[: warning.shape[1]])
-                self.error[i] = _INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
-            failed |= warned
-            state = np.concatenate((qpos[cols], qvel[cols]), axis=1)
-            non_finite = ~np.isfinite(state).all(axis=1) & ~failed
-            for i in active[non_finite]:
-                self.error[i] = _NON_FINITE
-            failed |= non_finite
-            for i in active[failed]:
-                self.outcome[i] = PHYSICS_ERROR
-                self.rows[i] = k + 1                 # the command row of the failed step, no new state
-            if failed.any():
+                    self.outcome[i] = PHYSICS_ERROR
+                    self.rows[i] = k + 1             # the command row of the failed step, no new state
                 keep = ~failed
                 active, lanes, position = active[keep], lanes.take(keep), position[keep]
                 cols = active
@@ -267,19 +256,28 @@ class _Group:
 
             # -- sense the new state, then the Task's checks (UavTask.after_step) and the time limit
             previous = position
-            position, observation = self._sense(cols, lanes, estimator, qpos, qvel, time, k=k + 1)
-            distance = segment_distance(previous, position, lanes.obstacle_xy)
-            collided = (distance <= lanes.collision).any(axis=1)
-            reached = ~collided & (segment_distance(previous, position, lanes.goal[:, None, :])[:, 0]
-                                   <= lanes.goal_radius)
-            timed_out = (k + 1) >= lanes.step_limit
-            done = collided | reached | timed_out
-            for j in np.flatnonzero(done):
-                i = active[j]
-                self.outcome[i] = COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT
-                self.rows[i] = k + 2
+            position, observation, distance_now = self._sense(cols, lanes, estimator, qpos, qvel, time, k=k + 1)
+            # The chord flown passes no closer to a centre than (distance at its end) - (its length): exact chord
+            # distances only where that bound comes within NEAR_MARGIN_M of a threshold, as UavTask.after_step.
+            chord = position - previous
+            reach = np.hypot(chord[:, 0], chord[:, 1]) + NEAR_MARGIN_M
+            collided = np.zeros(len(active), dtype=bool)
+            near = np.flatnonzero((distance_now - lanes.collision <= reach[:, None]).any(axis=1))
+            if len(near):
+                distance = segment_distance(previous[near], position[near], lanes.obstacle_xy[near])
+                collided[near] = (distance <= lanes.collision[near]).any(axis=1)
+            reached = np.zeros(len(active), dtype=bool)
+            near = np.flatnonzero(~collided & (observation.goal_distance - lanes.goal_radius <= reach))
+            if len(near):
+                goal = segment_distance(previous[near], position[near], lanes.goal[near, None, :])[:, 0]
+                reached[near] = goal <= lanes.goal_radius[near]
+            done = collided | reached | ((k + 1) >= lanes.step_limit)
             k += 1
             if done.any():
+                for j in np.flatnonzero(done):
+                    i = active[j]
+                    self.outcome[i] = COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT
+                    self.rows[i] = k + 1
                 keep = ~done
                 active, lanes, position = active[keep], lanes.take(keep), position[keep]
                 observation = _take(observation, keep)
@@ -287,6 +285,31 @@ class _Group:
                 estimator.select(np.flatnonzero(keep))
                 groups = self._policy_groups(active)
         return [self._record(i) for i in range(m)]
+
+    def _failures(self, active, cols, errors, qpos, qvel, warning) -> np.ndarray | None:
+        """Which running episodes the last step broke (None: none), with dm_control's / UavTask's messages.
+
+        In order of precedence: a MuJoCo error (the Batch call raised), a MuJoCo warning counter that rose
+        (dm_control's check_invalid_state; an episode runs only while all its counters are 0), a non-finite state.
+        """
+        warned = warning[cols]
+        if errors is None and not warned.any() and np.isfinite(qpos[cols]).all() and np.isfinite(qvel[cols]).all():
+            return None
+        failed = np.zeros(len(active), dtype=bool)
+        if errors is not None:
+            failed |= np.isin(active, errors.ids)
+            for i in active[failed]:
+                self.error[i] = self.batch.error(int(i)) or str(errors)
+        new = warned.any(axis=1) & ~failed
+        for i in active[new]:
+            names = np.compress(warning[i] > 0, _WARNING_NAMES[: warning.shape[1]])
+            self.error[i] = _INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))
+        failed |= new
+        non_finite = ~(np.isfinite(qpos[cols]).all(axis=1) & np.isfinite(qvel[cols]).all(axis=1)) & ~failed
+        for i in active[non_finite]:
+            self.error[i] = _NON_FINITE
+        failed |= non_finite
+        return failed if failed.any() else None
 
     def _policy_groups(self, active: np.ndarray) -> list[tuple[Any, np.ndarray | None]]:
         """(policy key, rows of `active` it steers) per policy; rows None when one policy steers them all."""
@@ -325,7 +348,7 @@ class _Group:
         rec["true_bearing"][k, cols] = reading.true_bearing
         rec["true_width"][k, cols] = reading.true_width
         rec["true_width_rate"][k, cols] = reading.true_width_rate
-        return position, observation
+        return position, observation, reading.true_distance
 
     def _record(self, i: int) -> EpisodeRecord:
         s, rows, n = self.scenarios[i], int(self.rows[i]), len(self.scenarios[i].obstacles)
