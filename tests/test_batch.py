@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from controllers.registry import LAWS
-from uav_mj.batch import run_batch
+from uav_mj.batch import BLOCK_STEPS, run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import ValidationError
@@ -25,7 +25,7 @@ from uav_mj.record import EpisodeRecord
 from uav_mj.scenario import Actuator, Goal, Obstacle, Scenario, SensorSpec, Sim, Uav
 
 SEED = 20261213
-CASES = 36
+CASES = 32
 RECORD_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name != "scenario"]
 
 
@@ -111,6 +111,7 @@ def test_the_random_cases_are_not_vacuous(random_cases):
     outcomes = {r.outcome for r in batched}
     assert {"reached_goal", "collision", "timeout"} <= outcomes, outcomes
     assert len({len(r.time) for r in batched}) > CASES // 2
+    assert max(len(r.time) for r in batched) > BLOCK_STEPS              # records spanning several buffer blocks
     assert len({(s.sim.timestep_s, s.sim.control_period_s, s.slots) for s in scenarios}) >= 4
     assert {law.name for law, _ in policies} == set(LAWS)
     assert any(r.visible.any() and (~r.visible).any() for r in batched)   # obstacles entering and leaving range

@@ -17,14 +17,13 @@ leading episode dim. An episode that ends (goal, collision, time limit, physics 
 Physics errors are read per episode as dm_control reads them: any MuJoCo warning counter that rose during the step
 (`Batch.warning`), or a non-finite state, ends that episode as `physics_error` with dm_control's message.
 
-Memory: each episode's record is preallocated for its time limit, as `run_episode` does (about
-(7 + 2 + 9 x slots) x 8 bytes per control step), so a group holds episodes x steps of that; batch a big campaign in
-chunks of scenarios.
+Memory: the records, (7 + 2 + 9 x slots) x 8 bytes per control step of each episode, held twice at the end (the
+group's buffers, which grow in blocks as the episodes run, and the returned records); batch a big campaign in chunks
+of scenarios.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence, Union
 
@@ -54,6 +53,9 @@ _NON_FINITE = "non-finite state: qpos/qvel contain NaN or Inf"   # uav_mj.task's
 # Padding for groups whose scenarios have fewer obstacles than slots: never visible, never hit, finite values.
 _PAD_XY, _PAD_RADIUS, _PAD_THRESHOLD = 1.0e12, 0.0, -1.0
 
+# Record buffers grow by blocks of this many control steps, time-major (step, episode, ...): each control step writes
+# contiguous rows, and memory follows the steps actually flown, not the time limit.
+BLOCK_STEPS = 2048
 _PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "damping_term", "goal_term")
 _PER_SLOT = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
              "true_distance", "true_bearing", "true_width", "true_width_rate")
@@ -149,7 +151,6 @@ class _Group:
         self.period = first.sim.control_period_s
         # dm_control.rl.control.Environment: the episode ends once step_count >= time_limit / control_timestep.
         self.step_limit = np.array([s.time_limit_s / period for s in scenarios])
-        self.capacity = np.array([math.ceil(s.time_limit_s / period - 1e-9) + 2 for s in scenarios])
         self.lanes = self._lanes(scenarios)
 
     def _lanes(self, scenarios: list[Scenario]) -> _Lanes:
@@ -177,12 +178,7 @@ class _Group:
     # ---------------------------------------------------------------------------------------------------------
     def run(self) -> list[EpisodeRecord]:
         m, slots, w, b = len(self.scenarios), self.slots, self.world, self.batch
-        cap = int(self.capacity.max())
-        # Time-major (step, episode, ...): each control step writes one contiguous row block.
-        rec = {k: np.full((cap, m), np.nan) for k in _PER_STEP}
-        rec.update({k: np.full((cap, m, slots), np.nan) for k in _PER_SLOT})
-        rec["xy"] = np.full((cap, m, 2), np.nan)
-        self.rec = rec
+        self.blocks: list[dict[str, np.ndarray]] = []
         self.rows = np.zeros(m, dtype=int)
         self.outcome: list[str | None] = [None] * m
         self.error: list[str | None] = [None] * m
@@ -228,11 +224,12 @@ class _Group:
                     obstacle_terms[rows] = terms.obstacles
             # NaN passes through unclipped (MuJoCo flags it), as in the single path.
             applied = np.clip(commanded, -lanes.limit, lanes.limit)
-            rec["commanded"][k, cols] = commanded
-            rec["applied"][k, cols] = applied
-            rec["damping_term"][k, cols] = damping
-            rec["goal_term"][k, cols] = goal_term
-            rec["obstacle_terms"][k, cols] = obstacle_terms
+            rec, r = self._row(k)
+            rec["commanded"][r, cols] = commanded
+            rec["applied"][r, cols] = applied
+            rec["damping_term"][r, cols] = damping
+            rec["goal_term"][r, cols] = goal_term
+            rec["obstacle_terms"][r, cols] = obstacle_terms
             ctrl[cols, w.actuator_yaw] = applied
 
             # -- physics: one Batch call for the control period
@@ -286,6 +283,17 @@ class _Group:
                 groups = self._policy_groups(active)
         return [self._record(i) for i in range(m)]
 
+    def _row(self, k: int) -> tuple[dict[str, np.ndarray], int]:
+        """The record buffers holding control step k, and its row there (blocks are added as the episodes run)."""
+        block, r = divmod(k, BLOCK_STEPS)
+        if block == len(self.blocks):
+            m, slots = len(self.scenarios), self.slots
+            blk = {f: np.full((BLOCK_STEPS, m), np.nan) for f in _PER_STEP}
+            blk.update({f: np.full((BLOCK_STEPS, m, slots), np.nan) for f in _PER_SLOT})
+            blk["xy"] = np.full((BLOCK_STEPS, m, 2), np.nan)
+            self.blocks.append(blk)
+        return self.blocks[block], r
+
     def _failures(self, active, cols, errors, qpos, qvel, warning) -> np.ndarray | None:
         """Which running episodes the last step broke (None: none), with dm_control's / UavTask's messages.
 
@@ -321,7 +329,7 @@ class _Group:
 
     def _sense(self, cols, lanes: _Lanes, estimator: FiniteDifference, qpos, qvel, time, k: int):
         """UavTask._sense + _observe for the running episodes (`cols`), and their state row k of the records."""
-        w, rec = self.world, self.rec
+        w = self.world
         q, v = qpos[cols], qvel[cols]
         position = q[:, w.qpos_adr[:2]]
         reading = geometric(position, v[:, w.dof_adr[:2]], lanes.obstacle_xy, lanes.radius, lanes.range_m)
@@ -336,24 +344,26 @@ class _Group:
             obstacle_visible=reading.visible.astype(float), obstacle_bearing=reading.bearing,
             obstacle_width=reading.width, obstacle_width_rate=width_rate,
             obstacle_assumed_radius=lanes.assumed)
-        rec["time"][k, cols] = time[cols]
-        rec["xy"][k, cols] = position
-        rec["heading"][k, cols] = observation.heading
-        rec["turn_rate"][k, cols] = turn_rate
-        rec["visible"][k, cols] = reading.visible
-        rec["bearing"][k, cols] = reading.bearing
-        rec["width"][k, cols] = reading.width
-        rec["width_rate"][k, cols] = width_rate
-        rec["true_distance"][k, cols] = reading.true_distance
-        rec["true_bearing"][k, cols] = reading.true_bearing
-        rec["true_width"][k, cols] = reading.true_width
-        rec["true_width_rate"][k, cols] = reading.true_width_rate
+        rec, r = self._row(k)
+        rec["time"][r, cols] = time[cols]
+        rec["xy"][r, cols] = position
+        rec["heading"][r, cols] = observation.heading
+        rec["turn_rate"][r, cols] = turn_rate
+        rec["visible"][r, cols] = reading.visible
+        rec["bearing"][r, cols] = reading.bearing
+        rec["width"][r, cols] = reading.width
+        rec["width_rate"][r, cols] = width_rate
+        rec["true_distance"][r, cols] = reading.true_distance
+        rec["true_bearing"][r, cols] = reading.true_bearing
+        rec["true_width"][r, cols] = reading.true_width
+        rec["true_width_rate"][r, cols] = reading.true_width_rate
         return position, observation, reading.true_distance
 
     def _record(self, i: int) -> EpisodeRecord:
         s, rows, n = self.scenarios[i], int(self.rows[i]), len(self.scenarios[i].obstacles)
-        cut = {k: v[:rows, i].copy() for k, v in self.rec.items() if k in _PER_STEP or k == "xy"}
-        cut.update({k: self.rec[k][:rows, i, :n].copy() for k in _PER_SLOT})
+        blocks = self.blocks[: (rows + BLOCK_STEPS - 1) // BLOCK_STEPS]
+        cut = {k: np.concatenate([blk[k][:, i] for blk in blocks])[:rows] for k in (*_PER_STEP, "xy")}
+        cut.update({k: np.concatenate([blk[k][:, i, :n] for blk in blocks])[:rows] for k in _PER_SLOT})
         cut["visible"] = cut["visible"] > 0.5
         return EpisodeRecord(scenario=s, outcome=self.outcome[i], error=self.error[i], **cut)
 
