@@ -139,14 +139,19 @@ BATCH_REPEATS = 2  # at most: a batched run is N episodes long
 def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
     n = QUICK_BATCH_EPISODES if b.quick else BATCH_EPISODES
     scenarios, policy = [b.scenario] * n, (b.law, b.law.Params())
-    timed = side_by_side(min(b.repeats, BATCH_REPEATS),
-                         batched=lambda: run_batch(scenarios, policy, nthread=1),
-                         baseline=lambda: baseline.fly(b.scenario, b.law.Params()))
-    (wall, records), (base_wall, path) = timed["batched"], timed["baseline"]
     _, single = b.core["episode"]
-    identical = all(np.array_equal(getattr(r, f.name), getattr(single, f.name), equal_nan=True)
-                    for r in records for f in dataclasses.fields(EpisodeRecord)
-                    if isinstance(getattr(single, f.name), np.ndarray))
+    arrays = [f.name for f in dataclasses.fields(EpisodeRecord) if isinstance(getattr(single, f.name), np.ndarray)]
+
+    def batched() -> bool:
+        """The batched run, checked against run_episode's record; the records are not kept (memory)."""
+        records = run_batch(scenarios, policy, nthread=1)
+        return all(r.outcome == single.outcome and r.error == single.error
+                   and all(np.array_equal(getattr(r, a), getattr(single, a), equal_nan=True) for a in arrays)
+                   for r in records)
+
+    timed = side_by_side(min(b.repeats, BATCH_REPEATS), batched=batched,
+                         baseline=lambda: baseline.fly(b.scenario, b.law.Params()))
+    (wall, identical), (base_wall, path) = timed["batched"], timed["baseline"]
     per_episode = wall / n
     steps = len(single.time) - 1
     raw_wall, raw_steps = b.core["raw"]
@@ -154,7 +159,7 @@ def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
     threads = ""
     if not b.quick:
         cpus = os.cpu_count() or 1
-        all_wall, _ = side_by_side(1, fn=lambda: run_batch(scenarios, policy, nthread=0))["fn"]
+        all_wall, _ = side_by_side(1, fn=lambda: len(run_batch(scenarios, policy, nthread=0)))["fn"]
         threads = f"; on all {cpus} CPUs (nthread=0) {all_wall / n:.3f} s per episode = {all_wall / n / base_wall:.3f}"
     return per_episode / base_wall, (
         f"run_batch of {n} x {TASK}/{LAW} on 1 thread: {wall:.2f} s = {per_episode:.3f} s per episode, "
