@@ -172,3 +172,17 @@ def test_bad_arguments_are_rejected():
     with pytest.raises(TypeError, match="policy must be"):
         run_batch(scenarios, ["not a policy", "either"])
     assert run_batch([], (law, law.Params())) == []
+
+
+def test_disturbed_scenarios_are_rejected_by_name():
+    """Wind, actuator lag / delay / turn limit and sensor errors are single-path only for now: a clear error."""
+    from dataclasses import replace
+
+    from uav_mj.errors import InputError
+
+    rng = np.random.default_rng(SEED + 4)
+    scenario = random_scenario(rng, 0)
+    lagged = replace(scenario, actuator=replace(scenario.actuator, lag_s=0.2))
+    law = LAWS["expansion_rate"]
+    with pytest.raises(InputError, match=r"scenarios\[1\].*actuator.lag_s = 0.2.*run_episode"):
+        run_batch([scenario, lagged], (law, law.Params()))

@@ -14,6 +14,9 @@ steering laws (their `terms` take leading batch dims), the actuator limit, the c
 (`geometry.segment_distance`) and the time limit — the very functions the single path calls, on arrays with a
 leading episode dim. An episode that ends (goal, collision, time limit, physics error) drops out of the running set.
 
+Scope: the undisturbed harness. A scenario with wind, actuator lag / delay / turn limit or sensor errors is rejected
+(`unsupported`) — those run through `run_episode` until the batch models them too.
+
 Physics errors are read per episode as dm_control reads them: any MuJoCo warning counter that rose during the step
 (`Batch.warning`), or a non-finite state, ends that episode as `physics_error` with dm_control's message.
 
@@ -32,11 +35,13 @@ import mujoco.batch
 import numpy as np
 
 from uav_mj import world as world_module
+from uav_mj.errors import InputError
 from uav_mj.expansion import FiniteDifference
 from uav_mj.geometry import segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.record import EpisodeRecord
 from uav_mj.scenario import Scenario
+from uav_mj.sensor_errors import active as sensor_errors_active
 from uav_mj.sensors import geometric
 from uav_mj.task import COLLISION, NEAR_MARGIN_M, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
 
@@ -56,7 +61,8 @@ _PAD_XY, _PAD_RADIUS, _PAD_THRESHOLD = 1.0e12, 0.0, -1.0
 # Record buffers grow by blocks of this many control steps, time-major (step, episode, ...): each control step writes
 # contiguous rows, and memory follows the steps actually flown, not the time limit.
 BLOCK_STEPS = 2048
-_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "damping_term", "goal_term")
+_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
+             "wind_east", "wind_north")
 _PER_SLOT = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
              "true_distance", "true_bearing", "true_width", "true_width_rate")
 
@@ -82,6 +88,11 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
         key, fn = _policy(spec)
         keys.append(key)
         fns.setdefault(key, fn)
+    for i, s in enumerate(scenarios):
+        why = unsupported(s)
+        if why is not None:
+            raise InputError(f"scenarios[{i}] ({s.name!r}): {why} is a disturbance the batched path does not model "
+                             "yet; fly it with run_episode (uav_mj.episode)")
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(scenarios):
         groups.setdefault((world_module.dynamics_key(s), s.sim.control_period_s, s.slots), []).append(i)
@@ -91,6 +102,20 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
         for i, record in zip(members, group.run()):
             records[i] = record
     return records  # type: ignore[return-value]
+
+
+def unsupported(scenario: Scenario) -> str | None:
+    """The first configured disturbance the batched path does not model yet (as `field = value`), or None."""
+    a, sen = scenario.actuator, scenario.sensor
+    checks = [("wind", scenario.wind.active, "configured"), ("actuator.lag_s", a.lag_s > 0.0, a.lag_s),
+              ("actuator.delay_s", a.delay_s > 0.0, a.delay_s),
+              ("actuator.max_bank_deg", a.max_bank_deg is not None, a.max_bank_deg),
+              ("sensor errors", sensor_errors_active(sen), "configured"),
+              ("sensor.size_prior_error_rel", sen.size_prior_error_rel != 0.0, sen.size_prior_error_rel)]
+    for name, on, value in checks:
+        if on:
+            return f"{name} = {value}"
+    return None
 
 
 def _is_single(policies: Any) -> bool:
@@ -231,6 +256,9 @@ class _Group:
             rec["goal_term"][r, cols] = goal_term
             rec["obstacle_terms"][r, cols] = obstacle_terms
             ctrl[cols, w.actuator_yaw] = applied
+            rec["wind_east"][r, cols] = 0.0           # no wind (unsupported() rejects it)
+            rec["wind_north"][r, cols] = 0.0
+            turn_rate_before = qvel[cols, w.dof_adr[2]].copy()   # (a view while cols is a slice)
 
             # -- physics: one Batch call for the control period
             try:
@@ -239,6 +267,12 @@ class _Group:
             except mujoco.batch.SimulationError as exc:
                 errors = exc
             failed = self._failures(active, cols, errors, qpos, qvel, warning)
+            if failed is None:   # UavTask.after_step: the mean psi_ddot flown (NaN when the step itself failed)
+                rec["achieved"][r, cols] = (qvel[cols, w.dof_adr[2]] - turn_rate_before) / self.period
+            else:
+                ran = ~failed | self._non_finite     # a non-finite state fails in after_step, after `achieved`
+                idx = active[ran]
+                rec["achieved"][r, idx] = (qvel[idx, w.dof_adr[2]] - turn_rate_before[ran]) / self.period
             if failed is not None:
                 for i in active[failed]:
                     self.outcome[i] = PHYSICS_ERROR
@@ -317,6 +351,7 @@ class _Group:
         for i in active[non_finite]:
             self.error[i] = _NON_FINITE
         failed |= non_finite
+        self._non_finite = non_finite
         return failed if failed.any() else None
 
     def _policy_groups(self, active: np.ndarray) -> list[tuple[Any, np.ndarray | None]]:
@@ -334,7 +369,7 @@ class _Group:
         position = q[:, w.qpos_adr[:2]]
         reading = geometric(position, v[:, w.dof_adr[:2]], lanes.obstacle_xy, lanes.radius, lanes.range_m)
         width_rate = estimator.update(reading.width, reading.visible)
-        heading, turn_rate = q[:, w.qpos_adr[2]], v[:, w.dof_adr[2]]
+        heading, turn_rate = q[:, w.qpos_adr[2]], v[:, w.dof_adr[2]].copy()   # q, v are views of the live state
         to_goal = lanes.goal - position
         observation = Observation(
             heading=wrap_angle(heading), turn_rate=turn_rate,

@@ -97,7 +97,8 @@ def dynamics_key(scenario: Scenario) -> tuple:
     episodes on one `mujoco.batch.Batch`. Whoever makes `build` read another scenario field into the model adds it
     here.
     """
-    return (scenario.sim.timestep_s, scenario.actuator.max_yaw_accel)
+    a = scenario.actuator
+    return (scenario.sim.timestep_s, a.max_yaw_accel, a.lag_s, a.delay_s)
 
 
 def build(scenario: Scenario) -> World:
