@@ -170,13 +170,15 @@ def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
 
 @measure("P6", "<=0.1")
 def recording_overhead(b: Bench) -> tuple[float, str]:
-    wall, record = b.core["episode"]
+    _, record = b.core["episode"]
     params = dataclasses.asdict(b.law.Params())
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "bench.rrd"
-        save_wall, _ = side_by_side(b.repeats, fn=lambda: save_recording(record, path, controller=LAW,
-                                                                        params=params))["fn"]
+        # Side by side with the episode itself, so that both see the same machine load.
+        timed = side_by_side(b.repeats, episode=lambda: run_episode(b.env),
+                             save=lambda: save_recording(record, path, controller=LAW, params=params))
         size = path.stat().st_size
+    (wall, _), (save_wall, _) = timed["episode"], timed["save"]
     return save_wall / wall, (
         f"save_recording of the {len(record.time)}-row episode record: {save_wall:.3f} s ({size / 1e6:.1f} MB .rrd) "
-        f"vs its run_episode {wall:.3f} s")
+        f"vs its run_episode {wall:.3f} s, timed side by side")
