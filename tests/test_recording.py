@@ -281,6 +281,21 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _settle(path: Path, quiet_s: float = 1.0, limit_s: float = 15.0) -> None:
+    """Give the receiver time to take in the last messages: wait until its file has not grown for quiet_s.
+
+    Our side has flushed; stopping the receiver at once races its processing of what is still in flight.
+    """
+    deadline, last, still_since = time.monotonic() + limit_s, -1, time.monotonic()
+    while time.monotonic() < deadline:
+        size = path.stat().st_size if path.exists() else 0
+        if size != last:
+            last, still_since = size, time.monotonic()
+        elif time.monotonic() - still_since >= quiet_s:
+            return
+        time.sleep(0.1)
+
+
 @pytest.fixture
 def viewer(tmp_path: Path):
     """A local `rerun --save` process on 127.0.0.1: receives a live stream and stores it; yields (url, file)."""
@@ -323,6 +338,7 @@ def test_live_stream_does_not_change_the_episode(record: EpisodeRecord, viewer, 
         else:
             assert a == b, f.name
 
+    _settle(out)
     proc.send_signal(signal.SIGINT)   # let the receiver write what it got
     proc.wait(10)
     data = _read(out)
