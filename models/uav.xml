@@ -36,6 +36,16 @@
       <geom name="wing" type="box" pos="0.4 0 0" size="0.5 5 0.05" rgba="0.2 0.4 0.8 1"/>
       <geom name="tailplane" type="box" pos="-2.2 0 0" size="0.3 1.4 0.04" rgba="0.2 0.4 0.8 1"/>
       <geom name="fin" type="box" pos="-2.2 0 0.5" size="0.3 0.04 0.5" rgba="0.8 0.3 0.2 1"/>
+      <!-- The spherical camera: a cubemap of 90-degree pinhole cameras at the body origin (uav_mj/camera.py).
+           MuJoCo cameras look along their -z axis with +y up; xyaxes gives the image's right and up in the body
+           frame. The four horizon faces (front +x, left +y, back -x, right -y) cover planar flight; up and down
+           complete the sphere when [sensor] faces = 6. fovy = 90 on a square image makes each face 90 x 90. -->
+      <camera name="sensor/front" pos="0 0 0" xyaxes="0 -1 0 0 0 1" fovy="90"/>
+      <camera name="sensor/left" pos="0 0 0" xyaxes="1 0 0 0 0 1" fovy="90"/>
+      <camera name="sensor/back" pos="0 0 0" xyaxes="0 1 0 0 0 1" fovy="90"/>
+      <camera name="sensor/right" pos="0 0 0" xyaxes="-1 0 0 0 0 1" fovy="90"/>
+      <camera name="sensor/up" pos="0 0 0" xyaxes="0 -1 0 -1 0 0" fovy="90"/>
+      <camera name="sensor/down" pos="0 0 0" xyaxes="0 -1 0 1 0 0" fovy="90"/>
     </body>
   </worldbody>
 

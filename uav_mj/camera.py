@@ -1,0 +1,251 @@
+"""The rendered spherical camera: a cubemap of 90-degree MuJoCo cameras fixed to the UAV body, segmentation images,
+and each obstacle's pixels turned into a bearing and an angular width in the body's horizontal plane.
+
+How it works (README, "The rendered camera"):
+
+- `models/uav.xml` fixes six 90-degree cameras at the body origin (`sensor/front`, `left`, `back`, `right`, `up`,
+  `down`). The four horizon faces are rendered side by side into one offscreen buffer in the order front, right,
+  back, left, so that one buffer row is a continuous ring of 4R pixel columns at *decreasing* body azimuth, from
+  +45 deg round to +45 - 360 deg (the +-180 deg seam lies in the middle of the back face). With `faces = 6` the up and
+  down faces are rendered too (they show the sky and the ground; planar bearings and widths come from the ring).
+- Segmentation: MuJoCo's `mjRND_SEGMENT | mjRND_IDCOLOR` colour every pixel with its scene-geom index + 1; only
+  static (world-body) geoms are drawn (`mjCAT_STATIC`), so the vehicle never sees itself; the per-frame table maps
+  scene geoms to obstacle indices.
+- Vertical cylinders seen by cameras with vertical image planes have vertical silhouettes: every pixel column is
+  either covered over the whole horizon band or not at all, so one row (the one just above the horizon) carries all
+  the planar information. Column k's centre lies at azimuth -f pi/2 - atan(x_k) (face f, x_k its normalised image
+  coordinate); its angular *span* runs between the midpoints to its neighbours' centres.
+- Width = the sum of the spans of the covered columns (unbiased: each silhouette edge is located to within a
+  uniformly distributed half column; the span between extreme column centres would be biased by about one pixel).
+  Bearing = the middle of the smallest arc holding every covered column, so an obstacle split across two faces or the
+  seam, or cut in two by a nearer one, is handled; a partially occluded obstacle reports its visible part; a fully
+  hidden one is not visible.
+
+GL is needed only here: `uav_mj.sensors` imports this module lazily, so the geometric camera never starts OpenGL.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import zlib
+
+import mujoco
+import numpy as np
+
+from uav_mj.errors import UavMjError
+
+HORIZON_FACES = ("front", "right", "back", "left")   # buffer order: one continuous ring of decreasing azimuth
+EXTRA_FACES = ("up", "down")
+CAMERA_PREFIX = "sensor/"
+FACES_CHOICES = (4, 6)
+
+
+class GLUnavailableError(UavMjError):
+    """No OpenGL backend could start: the rendered camera cannot run (the CLI exits 2 with this one line)."""
+
+
+def gl_help(detail: str) -> str:
+    current = os.environ.get("MUJOCO_GL")
+    return (f"the rendered sensor needs OpenGL, and no backend started (MUJOCO_GL={current!r}: {detail}); "
+            "set MUJOCO_GL=egl (headless, Mesa or GPU) or MUJOCO_GL=glfw with a display, in the environment before "
+            "Python starts, or use [sensor] mode = \"geometric\" / --sensor geometric")
+
+
+def ring_geometry(resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """Column centres (4R,) and column boundaries (4R + 1,) of the horizon ring, unwrapped body azimuth in rad.
+
+    Column k (buffer order) lies between boundaries[k] (its high-azimuth side) and boundaries[k + 1];
+    boundaries[4R] = boundaries[0] - 2 pi.
+    """
+    r = resolution
+    k = np.arange(4 * r)
+    face, j = np.divmod(k, r)
+    x = -1.0 + (2.0 * j + 1.0) / r
+    centres = -face * (np.pi / 2.0) - np.arctan(x)
+    wrapped = np.concatenate([[centres[-1] + 2.0 * np.pi], centres, [centres[0] - 2.0 * np.pi]])
+    boundaries = 0.5 * (wrapped[:-1] + wrapped[1:])
+    return centres, boundaries
+
+
+def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ring row of obstacle indices (-1: background) -> visible (N,), body-frame bearing (N,), width (N,) in rad."""
+    m = len(ids)
+    spans = boundaries[:-1] - boundaries[1:]
+    width = np.bincount(ids + 1, weights=spans, minlength=n_obstacles + 1)[1:n_obstacles + 1]
+    visible = np.zeros(n_obstacles, dtype=bool)
+    bearing = np.zeros(n_obstacles)
+    for i in np.unique(ids):
+        if i < 0 or i >= n_obstacles:
+            continue
+        cols = np.flatnonzero(ids == i)
+        visible[i] = True
+        if len(cols) == m:               # covers the whole ring: no bearing to speak of
+            continue
+        gaps = np.diff(cols)
+        wrap_gap = cols[0] + m - cols[-1]
+        if len(gaps) == 0 or wrap_gap >= gaps.max():
+            high, low = boundaries[cols[0]], boundaries[cols[-1] + 1]
+        else:                            # the covered arc runs through column 0 (the ring's start)
+            g = int(np.argmax(gaps))
+            high, low = boundaries[cols[g + 1]], boundaries[cols[g] + 1] - 2.0 * np.pi
+        bearing[i] = (0.5 * (high + low) + np.pi) % (2.0 * np.pi) - np.pi
+    return visible, bearing, np.where(visible, width, 0.0)
+
+
+class CubemapCamera:
+    """Offscreen segmentation rendering of the cubemap faces for one model, and the per-frame extraction."""
+
+    def __init__(self, model: mujoco.MjModel, obstacle_geoms: np.ndarray, resolution: int = 256,
+                 faces: int = 4) -> None:
+        if faces not in FACES_CHOICES:
+            raise ValueError(f"faces must be one of {FACES_CHOICES}, got {faces!r}")
+        self.model = model
+        self.resolution = r = int(resolution)
+        self.faces = faces
+        names = HORIZON_FACES + (EXTRA_FACES if faces == 6 else ())
+        self.width_px, self.height_px = len(names) * r, r
+        if model.vis.global_.offwidth < self.width_px or model.vis.global_.offheight < self.height_px:
+            raise ValueError(f"offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is "
+                             f"smaller than the cubemap {self.width_px}x{self.height_px} (world.build sizes it)")
+        self._n = len(obstacle_geoms)
+        self._geom_to_obstacle = {int(g): i for i, g in enumerate(obstacle_geoms)}
+        self._gl = None
+        self._ctx = None
+        try:
+            cls = getattr(mujoco, "GLContext", None)
+            if cls is None:
+                raise GLUnavailableError(gl_help("mujoco has no GLContext for this MUJOCO_GL"))
+            self._gl = cls(self.width_px, self.height_px)
+            self._gl.make_current()
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        except GLUnavailableError:
+            raise
+        except Exception as exc:  # glfw without a display, EGL without a device, a missing library ...
+            self.close()
+            raise GLUnavailableError(gl_help(f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"))\
+                from None
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
+        self._scene = mujoco.MjvScene(model, maxgeom=max(16, self._n + 8))
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        self._option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
+        self._cameras = []
+        for name in names:
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            cam.fixedcamid = model.camera(CAMERA_PREFIX + name).id
+            self._cameras.append(cam)
+        self._viewports = [mujoco.MjrRect(i * r, 0, r, r) for i in range(len(names))]
+        self._full = mujoco.MjrRect(0, 0, self.width_px, self.height_px)
+        self.row = r // 2                     # first row above the horizon (OpenGL rows count from the bottom)
+        self._row_rect = mujoco.MjrRect(0, self.row, 4 * r, 1)
+        self._row_rgb = np.empty((1, 4 * r, 3), dtype=np.uint8)
+        self._image_rgb = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
+        self.centres, self.boundaries = ring_geometry(r)
+
+    # -- rendering -------------------------------------------------------------------------------------------------
+    def render(self, data: mujoco.MjData) -> None:
+        """Draw every face into the offscreen buffer (positions from `data`'s last forward kinematics)."""
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0],
+                               mujoco.mjtCatBit.mjCAT_STATIC, self._scene)
+        for i, (cam, rect) in enumerate(zip(self._cameras, self._viewports)):
+            if i:
+                mujoco.mjv_updateCamera(self.model, data, cam, self._scene)
+            mujoco.mjr_render(rect, self._scene, self._ctx)
+
+    def _lookup(self) -> np.ndarray:
+        """Colour code (scene geom index + 1) -> obstacle index, -1 for background and anything else."""
+        scene = self._scene
+        lut = np.full(scene.ngeom + 2, -1, dtype=np.int64)
+        for j in range(scene.ngeom):
+            g = scene.geoms[j]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.segid >= 0:
+                lut[g.segid + 1] = self._geom_to_obstacle.get(int(g.objid), -1)
+        return lut
+
+    @staticmethod
+    def _codes(rgb: np.ndarray) -> np.ndarray:
+        c = rgb.astype(np.int64)
+        return c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16)
+
+    def ring_ids(self) -> np.ndarray:
+        """Read back the horizon row only: (4R,) obstacle index per column, -1 background."""
+        mujoco.mjr_readPixels(self._row_rgb, None, self._row_rect, self._ctx)
+        lut = self._lookup()
+        return lut[np.minimum(self._codes(self._row_rgb[0]), len(lut) - 1)]
+
+    def image_ids(self) -> np.ndarray:
+        """Read back every face: (R, F R) obstacle index per pixel (-1 background), top row first."""
+        mujoco.mjr_readPixels(self._image_rgb, None, self._full, self._ctx)
+        lut = self._lookup()
+        return lut[np.minimum(self._codes(self._image_rgb[::-1]), len(lut) - 1)]
+
+    def measure(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Render and extract: visible (N,), body-frame bearing (N,) rad, width (N,) rad."""
+        self.render(data)
+        return extract(self.ring_ids(), self.boundaries, self._n)
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            self._ctx.free()
+            self._ctx = None
+        if self._gl is not None:
+            try:
+                self._gl.free()
+            except Exception:  # noqa: BLE001 - freeing a half-made context must not mask the original error
+                pass
+            self._gl = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+# ---------------------------------------------------------------------------------------------------- panorama
+
+def panorama_index(resolution: int, width_px: int = 720, elevation_deg: float = 30.0) -> np.ndarray:
+    """Flat indices into a face image (R, 4R) for an equirectangular panorama, azimuth +180 (left) .. -180 deg
+    (right, as a viewer facing forward sees it), elevation +elevation_deg (top) .. -elevation_deg."""
+    r = resolution
+    height_px = max(2, int(round(width_px * elevation_deg / 180.0)))
+    az = np.pi - (np.arange(width_px) + 0.5) * (2.0 * np.pi / width_px)           # +pi .. -pi
+    el = np.radians(elevation_deg) * (1.0 - 2.0 * (np.arange(height_px) + 0.5) / height_px)
+    # face f looks at azimuth -f pi/2; relative azimuth a in [-pi/4, pi/4); x = -tan(a)
+    face = np.mod(np.round(-az / (np.pi / 2.0)), 4).astype(int)
+    rel = (az + face * (np.pi / 2.0) + np.pi) % (2.0 * np.pi) - np.pi
+    x = -np.tan(rel)
+    col = np.clip(((x + 1.0) * r / 2.0).astype(int), 0, r - 1) + face * r
+    y = np.tan(el)[:, None] / np.cos(rel)[None, :]                                   # up is +y
+    row = np.clip(((1.0 - y) * r / 2.0).astype(int), 0, r - 1)
+    return row * (4 * r) + col[None, :]
+
+
+def png_segmentation(ids: np.ndarray, palette: list[tuple[int, int, int]]) -> bytes:
+    """A palette PNG of an index image (-1 background -> palette entry 0, obstacle i -> entry i + 1)."""
+    h, w = ids.shape
+    pix = (np.clip(ids, -1, len(palette) - 2) + 1).astype(np.uint8)
+    raw = b"".join(b"\x00" + pix[y].tobytes() for y in range(h))
+
+    def chunk(tag: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + tag + body + struct.pack(">I", zlib.crc32(tag + body) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 3, 0, 0, 0))
+            + chunk(b"PLTE", b"".join(bytes(c) for c in palette)) + chunk(b"IDAT", zlib.compress(raw, 9))
+            + chunk(b"IEND", b""))
+
+
+def pixel_size(resolution: int, body_azimuth: float | np.ndarray) -> np.ndarray:
+    """Angular size (rad) of the ring column at a body azimuth: 2/R at a face centre, 1/R at its edges."""
+    rel = (np.asarray(body_azimuth) + np.pi / 4.0) % (np.pi / 2.0) - np.pi / 4.0
+    return (2.0 / resolution) * np.cos(rel) ** 2
+
+
+__all__ = ["CubemapCamera", "GLUnavailableError", "extract", "ring_geometry", "panorama_index", "png_segmentation",
+           "pixel_size", "gl_help", "HORIZON_FACES", "FACES_CHOICES"]
