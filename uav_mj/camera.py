@@ -26,10 +26,7 @@ GL is needed only here: `uav_mj.sensors` imports this module lazily, so the geom
 
 from __future__ import annotations
 
-import math
 import os
-import struct
-import zlib
 
 import mujoco
 import numpy as np
@@ -146,6 +143,7 @@ class CubemapCamera:
         self._row_rgb = np.empty((1, 4 * r, 3), dtype=np.uint8)
         self._image_rgb = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
         self.centres, self.boundaries = ring_geometry(r)
+        self._data = mujoco.MjData(model)     # the camera's own: rendering never touches the simulation's data
 
     # -- rendering -------------------------------------------------------------------------------------------------
     def render(self, data: mujoco.MjData) -> None:
@@ -185,10 +183,21 @@ class CubemapCamera:
         lut = self._lookup()
         return lut[np.minimum(self._codes(self._image_rgb[::-1]), len(lut) - 1)]
 
-    def measure(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Render and extract: visible (N,), body-frame bearing (N,) rad, width (N,) rad."""
-        self.render(data)
+    def pose(self, qpos: np.ndarray) -> mujoco.MjData:
+        """Place the cameras for a joint configuration (in the camera's own MjData) and return that data."""
+        self._data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self._data)
+        mujoco.mj_camlight(self.model, self._data)
+        return self._data
+
+    def measure(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Render at `qpos` and extract: visible (N,), body-frame bearing (N,) rad, width (N,) rad."""
+        self.render(self.pose(qpos))
         return extract(self.ring_ids(), self.boundaries, self._n)
+
+    def panorama(self, index: np.ndarray) -> np.ndarray:
+        """The last rendered frame as a uint8 class image (0 background, obstacle i -> i + 1) via `panorama_index`."""
+        return (self.image_ids().ravel()[index] + 1).astype(np.uint8)
 
     def close(self) -> None:
         if self._ctx is not None:
@@ -210,8 +219,8 @@ class CubemapCamera:
 
 # ---------------------------------------------------------------------------------------------------- panorama
 
-def panorama_index(resolution: int, width_px: int = 720, elevation_deg: float = 30.0) -> np.ndarray:
-    """Flat indices into a face image (R, 4R) for an equirectangular panorama, azimuth +180 (left) .. -180 deg
+def panorama_index(resolution: int, stride: int, width_px: int = 360, elevation_deg: float = 30.0) -> np.ndarray:
+    """Flat indices into a face image (R, stride) for an equirectangular panorama, azimuth +180 (left) .. -180 deg
     (right, as a viewer facing forward sees it), elevation +elevation_deg (top) .. -elevation_deg."""
     r = resolution
     height_px = max(2, int(round(width_px * elevation_deg / 180.0)))
@@ -224,21 +233,7 @@ def panorama_index(resolution: int, width_px: int = 720, elevation_deg: float = 
     col = np.clip(((x + 1.0) * r / 2.0).astype(int), 0, r - 1) + face * r
     y = np.tan(el)[:, None] / np.cos(rel)[None, :]                                   # up is +y
     row = np.clip(((1.0 - y) * r / 2.0).astype(int), 0, r - 1)
-    return row * (4 * r) + col[None, :]
-
-
-def png_segmentation(ids: np.ndarray, palette: list[tuple[int, int, int]]) -> bytes:
-    """A palette PNG of an index image (-1 background -> palette entry 0, obstacle i -> entry i + 1)."""
-    h, w = ids.shape
-    pix = (np.clip(ids, -1, len(palette) - 2) + 1).astype(np.uint8)
-    raw = b"".join(b"\x00" + pix[y].tobytes() for y in range(h))
-
-    def chunk(tag: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + tag + body + struct.pack(">I", zlib.crc32(tag + body) & 0xFFFFFFFF)
-
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 3, 0, 0, 0))
-            + chunk(b"PLTE", b"".join(bytes(c) for c in palette)) + chunk(b"IDAT", zlib.compress(raw, 9))
-            + chunk(b"IEND", b""))
+    return row * stride + col[None, :]
 
 
 def pixel_size(resolution: int, body_azimuth: float | np.ndarray) -> np.ndarray:
@@ -247,5 +242,5 @@ def pixel_size(resolution: int, body_azimuth: float | np.ndarray) -> np.ndarray:
     return (2.0 / resolution) * np.cos(rel) ** 2
 
 
-__all__ = ["CubemapCamera", "GLUnavailableError", "extract", "ring_geometry", "panorama_index", "png_segmentation",
+__all__ = ["CubemapCamera", "GLUnavailableError", "extract", "ring_geometry", "panorama_index",
            "pixel_size", "gl_help", "HORIZON_FACES", "FACES_CHOICES"]

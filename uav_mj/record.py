@@ -13,7 +13,7 @@ import numpy as np
 from uav_mj.scenario import Scenario
 
 _PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
-             "wind_east", "wind_north")
+             "wind_east", "wind_north", "sensed")
 _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
                  "true_distance", "true_bearing", "true_width", "true_width_rate")
 
@@ -43,6 +43,9 @@ class EpisodeRecord:
     true_width_rate: np.ndarray  # (T, N) rad/s
     wind_east: np.ndarray        # (T,) m/s, world-frame wind applied over the step from row k on
     wind_north: np.ndarray       # (T,) m/s
+    sensed: np.ndarray           # (T,) bool: a new camera frame was taken at this row (else the last one is held)
+    camera_time: np.ndarray      # (K,) s: times of the rendered camera's panoramas (empty for the geometric camera)
+    camera: np.ndarray           # (K, H, W) uint8 segmentation panoramas: 0 background, obstacle i -> i + 1
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
@@ -60,6 +63,8 @@ class RecordBuilder:
         self.arrays: dict[str, np.ndarray] = {k: np.full(capacity, np.nan) for k in _PER_STEP}
         self.arrays.update({k: np.full((capacity, n), np.nan) for k in _PER_OBSTACLE})
         self.arrays["xy"] = np.full((capacity, 2), np.nan)
+        self._camera_time: list[float] = []
+        self._camera: list[np.ndarray] = []
 
     def add_state(self, task, physics) -> None:
         k, a, r = self.rows, self.arrays, task.reading
@@ -75,6 +80,10 @@ class RecordBuilder:
         a["true_bearing"][k] = r.true_bearing
         a["true_width"][k] = r.true_width
         a["true_width_rate"][k] = r.true_width_rate
+        a["sensed"][k] = task.sensed
+        if task.camera.panorama is not None:
+            self._camera_time.append(float(physics.data.time))
+            self._camera.append(task.camera.panorama)
         self.rows += 1
 
     def add_command(self, task) -> None:
@@ -92,4 +101,7 @@ class RecordBuilder:
     def finish(self, outcome: str, error: str | None = None) -> EpisodeRecord:
         cut = {k: v[: self.rows].copy() for k, v in self.arrays.items()}
         cut["visible"] = cut["visible"] > 0.5
-        return EpisodeRecord(scenario=self.scenario, outcome=outcome, error=error, **cut)
+        cut["sensed"] = cut["sensed"] > 0.5
+        camera = np.stack(self._camera) if self._camera else np.zeros((0, 0, 0), dtype=np.uint8)
+        return EpisodeRecord(scenario=self.scenario, outcome=outcome, error=error,
+                             camera_time=np.array(self._camera_time), camera=camera, **cut)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from uav_mj.errors import InputError, ValidationError, unknown_key
+from uav_mj.expansion import ESTIMATORS
 
 Vec2 = tuple[float, float]
 
@@ -52,6 +53,13 @@ class Obstacle:
         return self.radius if self.estimated_radius is None else self.estimated_radius
 
 
+SENSOR_MODES = ("geometric", "rendered")
+
+FACES = (4, 6)
+RENDERED_RATE_HZ = 5.0       # default sensor rate of the rendered camera (the geometric one runs every control step)
+MAX_RESOLUTION = 2048
+
+
 @dataclass(frozen=True)
 class SensorSpec:
     range: float = _f(1500.0, "m", "detection range: visible when centre distance <= range")
@@ -64,6 +72,45 @@ class SensorSpec:
     latency_s: float = _f(0.0, "s", "measurement age; a whole multiple of sim.control_period_s")
     dropout_prob: float = _f(0.0, "", "probability that a visible obstacle is missed in a frame, in [0, 1)")
     size_prior_error_rel: float = _f(0.0, "", "relative error of every size prior: r_hat x (1 + this), > -1")
+    # The camera (issue 3): the ideal geometric one, or widths and bearings measured from rendered images.
+    mode: str = _f("geometric", "", "geometric (exact widths) or rendered (a cubemap of MuJoCo cameras)", "str")
+    resolution: int = _f(256, "px", "rendered: pixels per cubemap face side (even)", "int")
+    faces: int = _f(4, "", "rendered: 4 horizon faces or 6 for the full sphere", "int")
+    rate_hz: float | None = _f(None, "Hz", "frames per second (default: every control step for geometric, "
+                                           f"{RENDERED_RATE_HZ:g} Hz for rendered); control period x rate <= 1, "
+                                           "its inverse a whole number", "float?")
+    estimator: str | None = _f(None, "", "expansion-rate estimator: finite_difference, least_squares, kalman "
+                                         "(default: finite_difference for geometric, least_squares for rendered)",
+                               "str?")
+    estimator_window_s: float = _f(10.0, "s", "least_squares: fit window")
+    estimator_process_noise: float = _f(1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise")
+    estimator_width_noise_rad: float | None = _f(None, "rad", "kalman: width measurement noise (default: 1/resolution "
+                                                              "for rendered, 1e-4 for geometric)", "float?")
+
+    @property
+    def rendered(self) -> bool:
+        return self.mode == "rendered"
+
+    @property
+    def effective_estimator(self) -> str:
+        if self.estimator is not None:
+            return self.estimator
+        return "least_squares" if self.rendered else "finite_difference"
+
+    @property
+    def effective_width_noise_rad(self) -> float:
+        if self.estimator_width_noise_rad is not None:
+            return self.estimator_width_noise_rad
+        return 1.0 / self.resolution if self.rendered else 1e-4
+
+    def period_s(self, control_period_s: float) -> float:
+        """Seconds between frames: a whole number of control periods."""
+        return control_period_s * self.every(control_period_s)
+
+    def every(self, control_period_s: float) -> int:
+        """Control steps per sensor frame."""
+        rate = self.rate_hz if self.rate_hz is not None else (RENDERED_RATE_HZ if self.rendered else None)
+        return 1 if rate is None else max(1, round(1.0 / (rate * control_period_s)))
 
 
 @dataclass(frozen=True)
@@ -223,6 +270,7 @@ def _validate(s: Scenario) -> None:
     _positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
     _validate_sim(s.sim)
     _validate_disturbances(s)
+    _validate_camera(s.sensor, s.sim.control_period_s)
     seen: set[str] = set()
     for i, o in enumerate(s.obstacles):
         where = f"obstacles[{i}]"
@@ -246,6 +294,31 @@ def _validate(s: Scenario) -> None:
             raise ValidationError(f"{where}.position", list(o.position),
                                   f"the goal {list(s.goal.position)} lies inside it: centre distance must exceed "
                                   f"radius + uav.radius = {o.radius + u.radius} m")
+
+
+def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
+    if c.mode not in SENSOR_MODES:
+        raise ValidationError("sensor.mode", c.mode, "must be one of: " + ", ".join(SENSOR_MODES))
+    if isinstance(c.resolution, bool) or not isinstance(c.resolution, int):
+        raise ValidationError("sensor.resolution", c.resolution, "must be an integer (px per face side)")
+    if not 16 <= c.resolution <= MAX_RESOLUTION or c.resolution % 2:
+        raise ValidationError("sensor.resolution", c.resolution,
+                              f"must be an even number of px from 16 to {MAX_RESOLUTION}")
+    if isinstance(c.faces, bool) or c.faces not in FACES:
+        raise ValidationError("sensor.faces", c.faces, "must be one of: 4, 6")
+    if c.rate_hz is not None:
+        rate = _positive("sensor.rate_hz", c.rate_hz, "Hz")
+        k = 1.0 / (rate * control_period_s)
+        if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-6 * k:
+            raise ValidationError("sensor.rate_hz", c.rate_hz,
+                                  f"must be the control rate {1.0 / control_period_s:g} Hz divided by a whole number "
+                                  f"(sim.control_period_s = {control_period_s} s)")
+    if c.estimator is not None and c.estimator not in ESTIMATORS:
+        raise ValidationError("sensor.estimator", c.estimator, "must be one of: " + ", ".join(ESTIMATORS))
+    _positive("sensor.estimator_window_s", c.estimator_window_s, "s")
+    _positive("sensor.estimator_process_noise", c.estimator_process_noise, "rad^2/s^3")
+    if c.estimator_width_noise_rad is not None:
+        _positive("sensor.estimator_width_noise_rad", c.estimator_width_noise_rad, "rad")
 
 
 def _validate_sim(sim: Sim) -> None:

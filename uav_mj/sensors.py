@@ -50,3 +50,65 @@ def geometric(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.ndarra
     return SensorReading(visible=visible, bearing=np.where(visible, bearing, 0.0),
                          width=np.where(visible, width, 0.0), true_distance=distance, true_bearing=bearing,
                          true_width=width, true_width_rate=rate)
+
+
+PANORAMA_PERIOD_S = 2.0   # rendered camera: one panorama for the recording every this many seconds of sim time
+
+
+class Camera:
+    """The spherical camera of one episode: the scenario's backend run at the sensor rate.
+
+    `read` is called every control step. Every `every`-th call takes a frame (geometric: exact widths within range;
+    rendered: `uav_mj.camera.CubemapCamera`, imported only then, so the geometric camera never starts OpenGL); the
+    calls in between hold the last frame's measurement (zero-order hold) while the truth fields stay current. On
+    rendered frames every PANORAMA_PERIOD_S, `panorama` holds a segmentation panorama for the recording (else None).
+    """
+
+    def __init__(self, scenario, world) -> None:
+        s = scenario.sensor
+        self.spec = s
+        self.every = s.every(scenario.sim.control_period_s)
+        self.period_s = self.every * scenario.sim.control_period_s
+        self._xy, self._radius, self._range = world.obstacle_xy, world.obstacle_radius, s.range
+        self._backend = None
+        self._panorama_index = None
+        if s.rendered:
+            from uav_mj.camera import CubemapCamera, panorama_index
+
+            self._backend = CubemapCamera(world.model, world.obstacle_geoms, s.resolution, s.faces)
+            self._panorama_index = panorama_index(s.resolution, self._backend.width_px)
+            self._panorama_every = max(1, round(PANORAMA_PERIOD_S / self.period_s))
+        self.reset()
+
+    def reset(self) -> None:
+        self._calls = 0
+        self._frames = 0
+        self._held: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.panorama: np.ndarray | None = None
+
+    def read(self, qpos: np.ndarray, position: np.ndarray, velocity: np.ndarray,
+             heading: float) -> tuple[SensorReading, bool]:
+        """This control step's reading, and whether it is a new frame."""
+        distance, bearing, width, rate = true_geometry(position, velocity, self._xy, self._radius)
+        frame = self._calls % self.every == 0
+        self._calls += 1
+        self.panorama = None
+        if frame:
+            in_range = distance <= self._range
+            if self._backend is None:
+                visible, measured_bearing, measured_width = in_range, bearing, width
+            else:
+                seen, body_bearing, measured_width = self._backend.measure(qpos)
+                visible = seen & in_range
+                measured_bearing = (heading + body_bearing + np.pi) % (2.0 * np.pi) - np.pi
+                if self._frames % self._panorama_every == 0:
+                    self.panorama = self._backend.panorama(self._panorama_index)
+            self._held = (visible, np.where(visible, measured_bearing, 0.0), np.where(visible, measured_width, 0.0))
+            self._frames += 1
+        visible, measured_bearing, measured_width = self._held if frame else (a.copy() for a in self._held)
+        return SensorReading(visible=visible, bearing=measured_bearing, width=measured_width, true_distance=distance,
+                             true_bearing=bearing, true_width=width, true_width_rate=rate), frame
+
+    def close(self) -> None:
+        if self._backend is not None:
+            self._backend.close()

@@ -27,12 +27,12 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
-from uav_mj.expansion import FiniteDifference
+from uav_mj.expansion import make_estimator
 from uav_mj.geometry import segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms, observation_spec
 from uav_mj.scenario import Scenario
 from uav_mj.sensor_errors import SensorErrors, active as sensor_errors_active
-from uav_mj.sensors import SensorReading, geometric
+from uav_mj.sensors import Camera, SensorReading
 from uav_mj.wind import WindField
 from uav_mj.world import World
 
@@ -60,7 +60,11 @@ class UavTask(control.Task):
         self._limit = scenario.actuator.max_yaw_accel
         self._range = scenario.sensor.range
         self._uav_radius = scenario.uav.radius
-        self._estimator = FiniteDifference(self._n, scenario.sim.control_period_s)
+        self.camera = Camera(scenario, world)   # the rendered backend starts OpenGL here (GLUnavailableError)
+        c = scenario.sensor
+        self._estimator = make_estimator(c.effective_estimator, self._n, self.camera.period_s,
+                                         window_s=c.estimator_window_s, process_noise=c.estimator_process_noise,
+                                         width_noise_rad=c.effective_width_noise_rad)
         self._assumed = np.zeros(self._slots)
         self._assumed[: self._n] = world.obstacle_assumed_radius
         if scenario.sensor.size_prior_error_rel != 0.0:
@@ -81,6 +85,7 @@ class UavTask(control.Task):
     outcome: str | None
     reading: SensorReading
     width_rate: np.ndarray          # (N,) estimated theta_dot
+    sensed: bool                    # the reading is a new camera frame (else the last one, held)
     observation: Observation
     position: np.ndarray            # (2,) m, UAV centre
     commanded: float                # psi_ddot asked for in the last step (rad/s^2)
@@ -112,6 +117,8 @@ class UavTask(control.Task):
         self.commanded = self.applied = self.achieved = 0.0
         self.terms = None
         self._estimator.reset()
+        self.camera.reset()
+        self.width_rate = np.zeros(self._n)
         self._reward = 0.0
         self._sense(physics)
 
@@ -176,10 +183,12 @@ class UavTask(control.Task):
         uav = state.take(self._uav_state)   # a fresh copy: x, y, yaw, x_dot, y_dot, yaw_rate
         w = self.world
         self.position = uav[:2]
-        self.reading = geometric(self.position, uav[3:5], w.obstacle_xy, w.obstacle_radius, self._range)
-        if self._errors is not None:
+        self.reading, self.sensed = self.camera.read(physics.data.qpos, self.position, uav[3:5], float(uav[2]))
+        if self._errors is not None:  # every control step, on the camera's (possibly held) frame
             self.reading = self._errors.apply(self.reading)
-        self.width_rate = self._estimator.update(self.reading.width, self.reading.visible)
+        # The estimate changes with each new frame and is held (as a fresh array) in between.
+        self.width_rate = (self._estimator.update(self.reading.width, self.reading.visible) if self.sensed
+                           else self.width_rate.copy())
         self.observation = self._observe(float(uav[2]), uav[5])
 
     def _slots_of(self, values: np.ndarray) -> np.ndarray:

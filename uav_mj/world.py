@@ -93,6 +93,9 @@ class UavPhysics(dm_mujoco.Physics):
 def build(scenario: Scenario) -> World:
     spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
     spec.option.timestep = scenario.sim.timestep_s
+    if scenario.sensor.rendered:  # the rendered camera draws its cubemap faces side by side in one offscreen buffer
+        g, c = spec.visual.global_, scenario.sensor
+        g.offwidth, g.offheight = max(g.offwidth, c.faces * c.resolution), max(g.offheight, c.resolution)
     for o in scenario.obstacles:
         spec.worldbody.add_geom(
             name=obstacle_geom_name(o.name), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
