@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from dataclasses import fields
+from dataclasses import fields, replace
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -17,8 +17,9 @@ from typing import NoReturn, Sequence
 from controllers.registry import DEFAULT_LAW, LAWS, get_law, params_as_dict, parse_params
 from tasks import overrides
 from tasks.registry import DESCRIPTIONS, GALLERY, TASKS, get_task
-from uav_mj.errors import InputError
-from uav_mj.scenario import Scenario, load_scenario
+from uav_mj.errors import GLUnavailableError, InputError
+from uav_mj.expansion import ESTIMATORS
+from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
 
 DEFAULT_OUT = Path("logs")
 
@@ -36,6 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default=DEFAULT_LAW, help=f"steering law (default {DEFAULT_LAW}; see --list)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a law parameter (repeatable)")
+    camera = p.add_argument_group("camera (override the scenario's [sensor] keys)")
+    camera.add_argument("--sensor", choices=SENSOR_MODES, help="geometric (exact widths) or rendered (cubemap images)")
+    camera.add_argument("--resolution", type=int, metavar="PX", help="rendered: pixels per cubemap face side")
+    camera.add_argument("--sensor-rate", type=float, metavar="HZ", help="camera frames per second")
+    camera.add_argument("--estimator", choices=ESTIMATORS, help="expansion-rate estimator")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default logs/)")
     p.add_argument("--summary", type=Path, help="summary JSON path (default: beside the recording in --out)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd recording")
@@ -84,12 +90,27 @@ def _resolve(args: argparse.Namespace) -> tuple[Scenario, str]:
     return scenario, scenario.name
 
 
+def _with_camera(scenario: Scenario, args: argparse.Namespace) -> Scenario:
+    overrides = {key: value for key, value in (("mode", args.sensor), ("resolution", args.resolution),
+                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator))
+                 if value is not None}
+    return replace(scenario, sensor=replace(scenario.sensor, **overrides)) if overrides else scenario
+
+
 def human_summary(data: dict) -> str:
     lines = [f"{data['task']} / {data['controller']}: {data['outcome']} after {data['time_s']:.1f} s, "
              f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"]
+    c = data["sensor"]
+    camera = (f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric")
+    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}")
     for o in data["obstacles"]:
         lines.append(f"  {o['name']}: min distance {o['min_distance_m']:.2f} m "
                      f"(surface clearance {o['min_clearance_m']:.2f} m)")
+        p = o["perception"]
+        if c["mode"] == "rendered" and p["frames"]:
+            lines.append(f"    perception: width {p['width_bias_deg']:+.3f} +- {p['width_std_deg']:.3f} deg, "
+                         f"bearing {p['bearing_bias_deg']:+.3f} +- {p['bearing_std_deg']:.3f} deg, "
+                         f"expansion rate RMSE {p['expansion_rate_rmse_deg_s']:.4f} deg/s")
     lines.append("  safety radius violated" if data["safety_violated"] else "  safety radius kept")
     if data.get("physics_error"):
         lines.append(f"  physics error: {data['physics_error']}")
@@ -99,7 +120,7 @@ def human_summary(data: dict) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
-    except InputError as exc:
+    except (InputError, GLUnavailableError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
@@ -110,7 +131,7 @@ def _main(argv: Sequence[str] | None) -> int:
         print(listing())
         return 0
     scenario, task_name = _resolve(args)
-    scenario = overrides.apply(scenario, args)
+    scenario = _with_camera(overrides.apply(scenario, args), args)
     law = get_law(args.controller)
     params = parse_params(law, args.param)
     _check_writable_dir(args.out, "--out")
@@ -119,7 +140,12 @@ def _main(argv: Sequence[str] | None) -> int:
             raise InputError(f"--summary {str(args.summary)!r} is a folder; give a file path")
         _check_writable_dir(args.summary.parent, "--summary")
 
-    from uav_mj.env import make_environment
+    try:
+        from uav_mj.env import make_environment
+    except (ImportError, AttributeError, RuntimeError) as exc:  # MuJoCo loads the MUJOCO_GL backend on import
+        raise GLUnavailableError(f"mujoco could not be imported with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+                                 f"({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (headless), or MUJOCO_GL=disable "
+                                 "for the geometric camera") from None
     from uav_mj.episode import run_episode
     from uav_mj.metrics import evaluate
     from uav_mj.summary import summary, write_json

@@ -27,20 +27,17 @@ GL is needed only here: `uav_mj.sensors` imports this module lazily, so the geom
 from __future__ import annotations
 
 import os
+import warnings
 
 import mujoco
 import numpy as np
 
-from uav_mj.errors import UavMjError
+from uav_mj.errors import GLUnavailableError
 
 HORIZON_FACES = ("front", "right", "back", "left")   # buffer order: one continuous ring of decreasing azimuth
 EXTRA_FACES = ("up", "down")
 CAMERA_PREFIX = "sensor/"
 FACES_CHOICES = (4, 6)
-
-
-class GLUnavailableError(UavMjError):
-    """No OpenGL backend could start: the rendered camera cannot run (the CLI exits 2 with this one line)."""
 
 
 def gl_help(detail: str) -> str:
@@ -110,19 +107,19 @@ class CubemapCamera:
         self._geom_to_obstacle = {int(g): i for i, g in enumerate(obstacle_geoms)}
         self._gl = None
         self._ctx = None
-        try:
-            cls = getattr(mujoco, "GLContext", None)
-            if cls is None:
-                raise GLUnavailableError(gl_help("mujoco has no GLContext for this MUJOCO_GL"))
-            self._gl = cls(self.width_px, self.height_px)
-            self._gl.make_current()
-            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
-        except GLUnavailableError:
-            raise
-        except Exception as exc:  # glfw without a display, EGL without a device, a missing library ...
-            self.close()
-            raise GLUnavailableError(gl_help(f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"))\
-                from None
+        cls = getattr(mujoco, "GLContext", None)
+        if cls is None:
+            raise GLUnavailableError(gl_help("mujoco has no GLContext for this MUJOCO_GL"))
+        with warnings.catch_warnings(record=True) as caught:   # glfw reports its failures as warnings
+            warnings.simplefilter("always")
+            try:
+                self._gl = cls(self.width_px, self.height_px)
+                self._gl.make_current()
+                self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+            except Exception as exc:  # glfw without a display, EGL without a device, a missing library ...
+                self.close()
+                first = str(caught[0].message) if caught else (str(exc).splitlines() or [""])[0]
+                raise GLUnavailableError(gl_help(f"{type(exc).__name__}: {first}")) from None
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._scene = mujoco.MjvScene(model, maxgeom=max(16, self._n + 8))
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True

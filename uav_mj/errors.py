@@ -21,6 +21,10 @@ class ValidationError(InputError):
         super().__init__(f"{field} = {value!r} is invalid: {allowed}")
 
 
+class GLUnavailableError(UavMjError):
+    """No OpenGL backend could start, so the rendered camera cannot run. The CLI prints it as one line, exit 2."""
+
+
 def unknown_key(field: str, key: str, allowed: object) -> ValidationError:
     """The error for a key nobody reads: typos must never be ignored."""
     choices = ", ".join(sorted(allowed)) if allowed else "(none)"

@@ -12,11 +12,28 @@ from uav_mj.record import EpisodeRecord
 
 
 @dataclass(frozen=True)
+class Perception:
+    """Measured minus true, over the camera frames in which the obstacle was visible (None: never visible).
+
+    Widths and bearings are the camera's (rendered: quantised, occluded); the expansion rate is the estimator's
+    output against the exact theta_dot at the frame time.
+    """
+
+    frames: int
+    width_bias_deg: float | None
+    width_std_deg: float | None
+    bearing_bias_deg: float | None
+    bearing_std_deg: float | None
+    expansion_rate_rmse_deg_s: float | None
+
+
+@dataclass(frozen=True)
 class ObstacleMetrics:
     name: str
     min_distance_m: float   # centre to centre, as the paper's "minimum distance"
     min_clearance_m: float  # UAV centre to the obstacle surface: min_distance_m - radius
     passed_on: str          # "left" or "right": the obstacle's side relative to the UAV's track at closest approach
+    perception: Perception
 
 
 @dataclass(frozen=True)
@@ -28,6 +45,18 @@ class EpisodeMetrics:
     safety_violated: bool             # some clearance < the UAV's safety radius
     heading_effort_rad2_s3: float     # integral of applied psi_ddot^2 dt
     obstacles: tuple[ObstacleMetrics, ...]
+
+
+def perception(record: EpisodeRecord, i: int) -> Perception:
+    rows = record.sensed & record.visible[:, i]
+    n = int(rows.sum())
+    if n == 0:
+        return Perception(0, None, None, None, None, None)
+    width = np.degrees(record.width[rows, i] - record.true_width[rows, i])
+    bearing = np.degrees(wrap_angle(record.bearing[rows, i] - record.true_bearing[rows, i]))
+    rate = np.degrees(record.width_rate[rows, i] - record.true_width_rate[rows, i])
+    return Perception(n, float(width.mean()), float(width.std()), float(bearing.mean()), float(bearing.std()),
+                      float(np.sqrt(np.mean(rate ** 2))))
 
 
 def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
@@ -54,6 +83,6 @@ def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
         max_heading_deviation_deg=float(np.degrees(deviation.max())),
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
-        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c), side)
-                        for o, d, c, side in zip(s.obstacles, min_distance, clearance, sides)),
+        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c), side, perception(record, i))
+                        for i, (o, d, c, side) in enumerate(zip(s.obstacles, min_distance, clearance, sides))),
     )

@@ -21,6 +21,9 @@ Entity layout (timeline `sim_time`, a duration in seconds):
     world/uav/wind                            wind arrow at the uav on the map (WIND_ARROW_S seconds of drift)
     control/{goal_term,damping_term}          rad/s^2
     control/obstacle_terms/<name>             rad/s^2
+    camera/panorama                           rendered camera only: equirectangular segmentation panorama
+                                              (azimuth +180 .. -180 deg left to right, elevation +-30 deg, 1 deg/px,
+                                              every 2 s of sim time), class ids annotated with the obstacles' names and map colours
 
 Map frame. Rerun's 2D views draw +y downwards and have no setting to turn that around, so every `world/...` entity
 is logged in *display* coordinates (x_display = x east, y_display = -y north): north is up on screen. Values in
@@ -60,6 +63,7 @@ _GOAL_COLOUR = (80, 200, 80)
 _UAV_COLOUR = (240, 240, 240)
 _SAFETY_COLOUR = (255, 90, 90)
 _PATH_COLOUR = (130, 130, 130)
+_CAMERA_BACKGROUND = (25, 25, 35)
 _FLOWN_COLOUR = (90, 200, 255)
 _LINE = rr.components.Radius.ui_points(1.5)   # screen-space widths stay readable at any zoom
 
@@ -91,8 +95,11 @@ def default_blueprint(scenario: Scenario) -> rrb.Blueprint:
                                   end=rrb.TimeRangeBoundary.cursor_relative())
     world_map = rrb.Spatial2DView(name="map (x east, north up)", origin="world",
                                   overrides={"world/path/flown": trail})
-    # A rendered-camera view (Spatial2DView of camera/...) belongs in this column, under the map.
-    left = rrb.Vertical(world_map, rrb.TextDocumentView(name="summary", origin="summary"), row_shares=[4, 1])
+    if scenario.sensor.rendered:
+        left = rrb.Vertical(world_map, rrb.Spatial2DView(name="camera (segmentation panorama)", origin="camera"),
+                            rrb.TextDocumentView(name="summary", origin="summary"), row_shares=[4, 1, 1])
+    else:
+        left = rrb.Vertical(world_map, rrb.TextDocumentView(name="summary", origin="summary"), row_shares=[4, 1])
     right = rrb.Vertical(
         rrb.Tabs(rrb.TimeSeriesView(name="heading ψ [deg]", origin="state/heading"),
                  rrb.TimeSeriesView(name="turn rate ψ̇ [deg/s]", origin="state/turn_rate"),
@@ -145,6 +152,11 @@ def _log_scene(rec: rr.RecordingStream, scenario: Scenario) -> None:
             static=True, strict=True)
     rec.log("world/path/flown", rr.Points2D.from_fields(colors=[_FLOWN_COLOUR],
                                                         radii=rr.components.Radius.ui_points(1.0)),
+            static=True, strict=True)
+    if scenario.sensor.rendered:
+        rec.log("camera", rr.AnnotationContext(
+            [rr.AnnotationInfo(id=0, label="background", color=_CAMERA_BACKGROUND)]
+            + [rr.AnnotationInfo(id=i + 1, label=o.name, color=_colour(i)) for i, o in enumerate(obstacles)]),
             static=True, strict=True)
     for entity, name, colour in _series_styles(scenario):
         rec.log(entity, rr.SeriesLines(names=name, colors=[colour], widths=1.5), static=True, strict=True)
@@ -248,6 +260,13 @@ def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord) -> None:
             _send_series(rec, f"sensor/{name}/{quantity}/estimate", t, np.degrees(estimate[:, i]), seen)
             _send_series(rec, f"sensor/{name}/{quantity}/truth", t, np.degrees(truth[:, i]))
         _send_series(rec, f"control/obstacle_terms/{name}", t, record.obstacle_terms[:, i])
+    if len(record.camera_time):  # mostly runs of one value: the .rrd encoding compresses them ~100x
+        k, h, w = record.camera.shape
+        rec.send_columns("camera/panorama", indexes=[rr.TimeColumn(TIMELINE, duration=record.camera_time)],
+                         columns=rr.SegmentationImage.columns(
+                             buffer=record.camera.reshape(k, -1),
+                             format=[rr.components.ImageFormat(width=w, height=h, channel_datatype="U8")] * k),
+                         strict=True)
     _send_series(rec, "control/command/commanded", t, record.commanded)
     _send_series(rec, "control/command/applied", t, record.applied)
     _send_series(rec, "control/command/achieved", t, record.achieved)

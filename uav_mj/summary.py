@@ -24,6 +24,21 @@ def versions() -> dict[str, str]:
     return out
 
 
+def sensor_summary(scenario: Scenario) -> dict[str, Any]:
+    """Which camera and estimator ran, with the defaults resolved."""
+    c = scenario.sensor
+    out: dict[str, Any] = {"mode": c.mode, "rate_hz": 1.0 / c.period_s(scenario.sim.control_period_s),
+                           "estimator": c.effective_estimator}
+    if c.rendered:
+        out.update(resolution_px=c.resolution, faces=c.faces)
+    if c.effective_estimator == "least_squares":
+        out["estimator_window_s"] = c.estimator_window_s
+    if c.effective_estimator == "kalman":
+        out.update(estimator_process_noise=c.estimator_process_noise,
+                   estimator_width_noise_rad=c.effective_width_noise_rad)
+    return out
+
+
 def summary(task: str, controller: str, params: dict[str, Any], metrics: EpisodeMetrics,
             recording: str | None, scenario: Scenario, error: str | None = None) -> dict[str, Any]:
     m = dataclasses.asdict(metrics)
@@ -36,6 +51,7 @@ def summary(task: str, controller: str, params: dict[str, Any], metrics: Episode
         "path_length_m": m.pop("path_length_m"),
         "max_heading_deviation_deg": m.pop("max_heading_deviation_deg"),
         "safety_violated": m.pop("safety_violated"),
+        "sensor": sensor_summary(scenario),
         "obstacles": m.pop("obstacles"),
         "recording": recording,
         "versions": versions(),
