@@ -45,6 +45,11 @@ BAD_INPUTS = [
     (["--task", "two_obstacles", "--scenario", "x.toml"], ["--scenario", "--task"]),
     ([], ["--task", "--scenario"]),
     (["--task", "two_obstacles", "--bogus"], ["--bogus"]),
+    (["--task", "two_obstacles", "--sensor", "lidar"], ["--sensor", "'lidar'", "rendered"]),
+    (["--task", "two_obstacles", "--estimator", "median"], ["--estimator", "'median'", "kalman"]),
+    (["--task", "two_obstacles", "--resolution", "255"], ["sensor.resolution", "255", "even"]),
+    (["--task", "two_obstacles", "--resolution", "big"], ["--resolution", "'big'"]),
+    (["--task", "two_obstacles", "--sensor-rate", "3"], ["sensor.rate_hz", "3.0", "whole number"]),
 ]
 
 
@@ -129,3 +134,37 @@ def test_subprocess_bad_input_has_no_traceback(tmp_path):
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert "'nope'" in proc.stderr and "two_obstacles" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_rendered_run_reports_camera_and_perception(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    summary = tmp_path / "s.json"
+    code, out, _ = run_cli(["--scenario", str(path), "--out", str(tmp_path / "o"), "--summary", str(summary),
+                            "--sensor", "rendered", "--resolution", "64", "--sensor-rate", "10",
+                            "--estimator", "kalman"], capsys)
+    assert code == 0
+    data = json.loads(summary.read_text())
+    assert data["sensor"] == {"mode": "rendered", "rate_hz": 10.0, "estimator": "kalman", "resolution_px": 64,
+                              "faces": 4, "estimator_process_noise": 1e-9, "estimator_width_noise_rad": 1 / 64}
+    p = data["obstacles"][0]["perception"]
+    assert set(p) == {"frames", "width_bias_deg", "width_std_deg", "bearing_bias_deg", "bearing_std_deg",
+                      "expansion_rate_rmse_deg_s"}
+    assert p["frames"] > 10
+    pixel_deg = 90.0 / 64 * 2                     # widths within a (centre) pixel or two at 64 px per face
+    assert abs(p["width_bias_deg"]) < pixel_deg and p["width_std_deg"] < pixel_deg
+    assert abs(p["bearing_bias_deg"]) < pixel_deg / 2 and p["bearing_std_deg"] < pixel_deg / 2
+    assert "camera: rendered 64 px x 4 faces at 10 Hz, estimator kalman" in out
+    assert data["recording"] and Path(data["recording"]).exists()
+
+
+def test_geometric_run_reports_exact_perception(tmp_path, capsys):
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    summary = tmp_path / "s.json"
+    assert run_cli(["--scenario", str(path), "--no-record", "--out", str(tmp_path), "--summary", str(summary)],
+                   capsys)[0] == 0
+    data = json.loads(summary.read_text())
+    assert data["sensor"] == {"mode": "geometric", "rate_hz": 20.0, "estimator": "finite_difference"}
+    p = data["obstacles"][0]["perception"]
+    assert p["width_bias_deg"] == 0.0 and p["width_std_deg"] == 0.0 and p["bearing_bias_deg"] == 0.0

@@ -25,6 +25,7 @@ PAIRS = [(task, law) for task in sorted(TASKS) for law in sorted(LAWS)]
 MANUAL_STEPS = 300
 SHORT_LIMIT_S = 60.0
 ARRAY_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name not in ("scenario", "outcome", "error")]
+PER_ROW_FIELDS = [name for name in ARRAY_FIELDS if name not in ("camera_time", "camera")]  # camera: per panorama
 
 
 def wrapped_env(task: str, law: str, **sim):
@@ -80,11 +81,13 @@ def test_full_episode_observations_and_record(paper_runs, task, law):
 
     assert rec.outcome in OUTCOMES and rec.outcome != PHYSICS_ERROR and rec.error is None
     n_rows, n_obstacles = len(rec.time), len(TASKS[task].obstacles)
-    for name in ARRAY_FIELDS:
+    for name in PER_ROW_FIELDS:
         value = getattr(rec, name)
         assert value.shape[0] == n_rows, name
         assert value.shape[1:] == {"xy": (2,)}.get(name, (n_obstacles,) if value.ndim == 2 else ()), name
     assert rec.visible.dtype == bool
+    assert rec.sensed.dtype == bool and rec.sensed.all()          # the geometric camera: a frame every step
+    assert rec.camera.shape[0] == len(rec.camera_time) == 0       # no panoramas without the rendered camera
     # every state row finite; every command row finite except the last (no step followed it)
     for name in ("time", "xy", "heading", "turn_rate", "bearing", "width", "width_rate", "true_distance",
                  "true_bearing", "true_width", "true_width_rate"):
@@ -163,7 +166,7 @@ def assert_records_identical(a: EpisodeRecord, b: EpisodeRecord, rows: int | Non
     assert a.outcome == b.outcome and a.error == b.error
     for name in ARRAY_FIELDS:
         x, y = getattr(a, name), getattr(b, name)
-        if rows is not None:
+        if rows is not None and name in PER_ROW_FIELDS:
             x, y = x[:rows], y[:rows]
         assert x.shape == y.shape, name
         np.testing.assert_array_equal(x, y, err_msg=name)        # bit-identical; NaN == NaN

@@ -59,6 +59,8 @@ POSITIVE_FIELDS = [
     ("uav", "speed"), ("uav", "radius"), ("uav", "safety_radius"), ("goal", "radius"), ("sensor", "range"),
     ("obstacles", "radius"), ("obstacles", "estimated_radius"), ("actuator", "max_yaw_accel"),
     ("sim", "timestep_s"), ("sim", "control_period_s"), ("sim", "time_limit_s"),
+    ("sensor", "rate_hz"), ("sensor", "estimator_window_s"), ("sensor", "estimator_process_noise"),
+    ("sensor", "estimator_width_noise_rad"),
 ]
 
 
@@ -199,3 +201,32 @@ def test_nan_in_toml_is_rejected(tmp_path):
     with pytest.raises(ValidationError) as info:
         load_scenario(path)
     assert info.value.field == "uav.speed" and str(path) in str(info.value)
+
+
+# ---------------------------------------------------------------------------------------------------- the camera
+
+def test_camera_defaults_are_the_geometric_paper_camera():
+    s = scenario_from_dict(base())
+    assert (s.sensor.mode, s.sensor.effective_estimator, s.sensor.every(0.05)) == ("geometric", "finite_difference", 1)
+    r = scenario_from_dict(with_("sensor", "mode", "rendered"))
+    assert (r.sensor.resolution, r.sensor.faces, r.sensor.effective_estimator) == (256, 4, "least_squares")
+    assert r.sensor.period_s(0.05) == pytest.approx(0.2)          # 5 Hz by default for the rendered camera
+
+
+@pytest.mark.parametrize("key,value,needle", [
+    ("mode", "camera", "geometric, rendered"),
+    ("mode", 1, "must be a string"),
+    ("resolution", 255, "even"),
+    ("resolution", 8, "from 16"),
+    ("resolution", 4096, "2048"),
+    ("resolution", 256.0, "integer"),
+    ("resolution", True, "integer"),
+    ("faces", 5, "4, 6"),
+    ("faces", 4.0, "integer"),
+    ("rate_hz", 7.0, "divided by a whole number"),
+    ("rate_hz", 40.0, "divided by a whole number"),
+    ("estimator", "median", "finite_difference, kalman, least_squares"),
+])
+def test_camera_keys_are_validated(key, value, needle):
+    err = rejects(with_("sensor", key, value), f"sensor.{key}")
+    assert needle in str(err) or needle in err.allowed, str(err)

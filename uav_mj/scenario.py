@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from uav_mj.errors import InputError, ValidationError, unknown_key
+from uav_mj.errors import InputError, ValidationError, unknown_choice, unknown_key
 from uav_mj.expansion import ESTIMATORS
 
 Vec2 = tuple[float, float]
@@ -298,7 +298,7 @@ def _validate(s: Scenario) -> None:
 
 def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
     if c.mode not in SENSOR_MODES:
-        raise ValidationError("sensor.mode", c.mode, "must be one of: " + ", ".join(SENSOR_MODES))
+        raise unknown_choice("sensor.mode", c.mode, SENSOR_MODES)
     if isinstance(c.resolution, bool) or not isinstance(c.resolution, int):
         raise ValidationError("sensor.resolution", c.resolution, "must be an integer (px per face side)")
     if not 16 <= c.resolution <= MAX_RESOLUTION or c.resolution % 2:
@@ -314,7 +314,7 @@ def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
                                   f"must be the control rate {1.0 / control_period_s:g} Hz divided by a whole number "
                                   f"(sim.control_period_s = {control_period_s} s)")
     if c.estimator is not None and c.estimator not in ESTIMATORS:
-        raise ValidationError("sensor.estimator", c.estimator, "must be one of: " + ", ".join(ESTIMATORS))
+        raise unknown_choice("sensor.estimator", c.estimator, ESTIMATORS)
     _positive("sensor.estimator_window_s", c.estimator_window_s, "s")
     _positive("sensor.estimator_process_noise", c.estimator_process_noise, "rad^2/s^3")
     if c.estimator_width_noise_rad is not None:
