@@ -121,3 +121,79 @@ def versus_plain_python(b: Bench) -> tuple[float, str]:
     return wall / base_wall, (
         f"episode {wall:.3f} s ({len(record.time)} control steps, {record.outcome}) vs plain numpy Euler loop "
         f"{base_wall:.3f} s ({len(path)} control steps, bench/baseline.py); max track gap {gap * 1e3:.1f} mm")
+
+
+# ---------------------------------------------------------------------------------------------------- rendered camera
+
+SENSOR_FRAMES = 200      # frames per timing of S1 (quick: 60)
+
+
+def _rendered(scenario):
+    return dataclasses.replace(scenario, sensor=dataclasses.replace(scenario.sensor, mode="rendered"))
+
+
+class _RawCubemap:
+    """The floor the sensor is measured against: the same cubemap (same model, scene flags, viewports and buffer)
+    drawn with mjv_updateScene + mjr_render per face and read back whole with mjr_readPixels — no decoding."""
+
+    def __init__(self, camera) -> None:
+        self.camera = camera
+        self.rgb = np.empty((camera.height_px, camera.width_px, 3), dtype=np.uint8)
+
+    def frame(self, qpos) -> None:
+        c = self.camera
+        c.render(c.pose(qpos))
+        mujoco.mjr_readPixels(self.rgb, None, c._full, c._ctx)
+
+
+@measure("S1", "<=1.25")
+def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
+    from uav_mj.sensors import Camera
+    from uav_mj import world as world_module
+
+    scenario = _rendered(b.scenario)
+    # a frame every control step (20 Hz), so every call renders; panoramas every 2 s as in an episode (amortised)
+    scenario = dataclasses.replace(scenario, sensor=dataclasses.replace(scenario.sensor, rate_hz=20.0))
+    world = world_module.build(scenario)
+    camera = Camera(scenario, world)
+    cube = camera._backend
+    raw = _RawCubemap(cube)
+    frames = 60 if b.quick else SENSOR_FRAMES
+    # A pass along the two_obstacles track (both obstacles in view, the UAV yawing a little).
+    xs = np.linspace(0.0, 900.0, frames)
+    poses = [np.array([x, 10.0 * np.sin(x / 80.0), 0.2 * np.sin(x / 50.0)]) for x in xs]
+    velocity = np.array([0.9, 0.0])
+
+    def sensor() -> int:
+        for q in poses:
+            camera.read(q, q[:2], velocity, float(q[2]))
+        return frames
+
+    def render_only() -> int:
+        for q in poses:
+            raw.frame(q)
+        return frames
+
+    timed = side_by_side(b.repeats, sensor=sensor, raw=render_only)
+    per_sensor, per_raw = timed["sensor"][0] / frames, timed["raw"][0] / frames
+    r = scenario.sensor.resolution
+    camera.close()
+    return per_sensor / per_raw, (
+        f"one rendered-camera frame (Camera.read: truth geometry, render {cube.faces} faces of {r}x{r} px, read back "
+        f"the horizon row, decode, extract; a panorama for the recording every 40th frame) {per_sensor * 1e3:.2f} ms vs a raw mjv_updateScene + mjr_render per face "
+        f"+ mjr_readPixels of the whole {cube.width_px}x{cube.height_px} cubemap {per_raw * 1e3:.2f} ms "
+        f"({frames} frames along the {TASK} track)")
+
+
+@measure("S2", "<=120")
+def rendered_episode_wall_time(b: Bench) -> tuple[float, str]:
+    scenario = _rendered(b.scenario)
+    env = make_environment(scenario, b.law.policy(b.law.Params()))
+    wall, record = side_by_side(1, episode=lambda: run_episode(env))["episode"]
+    c = scenario.sensor
+    frames = int(record.sensed.sum())
+    return wall, (
+        f"wall time (s) of one rendered {TASK} episode with the camera's defaults ({c.resolution} px x {c.faces} "
+        f"faces, {1 / c.period_s(scenario.sim.control_period_s):g} Hz, {c.effective_estimator}): "
+        f"{record.time[-1]:.0f} s of sim time, {len(record.time)} control steps, {frames} frames "
+        f"({wall / frames * 1e3:.2f} ms per frame incl. the episode's share), {record.outcome}; one run")
