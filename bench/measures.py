@@ -145,6 +145,12 @@ class _RawCubemap:
         c.render(c.pose(qpos))
         mujoco.mjr_readPixels(self.rgb, None, c._full, c._ctx)
 
+    def frame_row(self, qpos) -> None:
+        """The same draw, reading back only the horizon row (as the sensor does), undecoded."""
+        c = self.camera
+        c.render(c.pose(qpos))
+        mujoco.mjr_readPixels(c._row_rgb, None, c._row_rect, c._ctx)
+
 
 @measure("S1", "<=1.25")
 def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
@@ -174,15 +180,22 @@ def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
             raw.frame(q)
         return frames
 
-    timed = side_by_side(b.repeats, sensor=sensor, raw=render_only)
-    per_sensor, per_raw = timed["sensor"][0] / frames, timed["raw"][0] / frames
+    def render_row() -> int:
+        for q in poses:
+            raw.frame_row(q)
+        return frames
+
+    timed = side_by_side(b.repeats, sensor=sensor, raw=render_only, row=render_row)
+    per_sensor, per_raw, per_row = (timed[k][0] / frames for k in ("sensor", "raw", "row"))
     r = scenario.sensor.resolution
     camera.close()
     return per_sensor / per_raw, (
         f"one rendered-camera frame (Camera.read: truth geometry, render {cube.faces} faces of {r}x{r} px, read back "
         f"the horizon row, decode, extract; a panorama for the recording every 40th frame) {per_sensor * 1e3:.2f} ms vs a raw mjv_updateScene + mjr_render per face "
         f"+ mjr_readPixels of the whole {cube.width_px}x{cube.height_px} cubemap {per_raw * 1e3:.2f} ms "
-        f"({frames} frames along the {TASK} track)")
+        f"({frames} frames along the {TASK} track); the same draw with only the horizon row read back, undecoded: "
+        f"{per_row * 1e3:.2f} ms (the sensor's decoding, extraction and panoramas cost "
+        f"{(per_sensor / per_row - 1) * 100:+.0f} % on top)")
 
 
 @measure("S2", "<=120")
