@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 
 from uav_mj.errors import GLUnavailableError
+from uav_mj.geometry import wrap_angle
 
 HORIZON_FACES = ("front", "right", "back", "left")   # buffer order: one continuous ring of decreasing azimuth
 EXTRA_FACES = ("up", "down")
@@ -84,7 +85,7 @@ def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[
         else:                            # the covered arc runs through column 0 (the ring's start)
             g = int(np.argmax(gaps))
             high, low = boundaries[cols[g + 1]], boundaries[cols[g] + 1] - 2.0 * np.pi
-        bearing[i] = (0.5 * (high + low) + np.pi) % (2.0 * np.pi) - np.pi
+        bearing[i] = wrap_angle(0.5 * (high + low))
     return visible, bearing, np.where(visible, width, 0.0)
 
 
@@ -225,7 +226,7 @@ def panorama_index(resolution: int, stride: int, width_px: int = 360, elevation_
     el = np.radians(elevation_deg) * (1.0 - 2.0 * (np.arange(height_px) + 0.5) / height_px)
     # face f looks at azimuth -f pi/2; relative azimuth a in [-pi/4, pi/4); x = -tan(a)
     face = np.mod(np.round(-az / (np.pi / 2.0)), 4).astype(int)
-    rel = (az + face * (np.pi / 2.0) + np.pi) % (2.0 * np.pi) - np.pi
+    rel = wrap_angle(az + face * (np.pi / 2.0))
     x = -np.tan(rel)
     col = np.clip(((x + 1.0) * r / 2.0).astype(int), 0, r - 1) + face * r
     y = np.tan(el)[:, None] / np.cos(rel)[None, :]                                   # up is +y

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_mj.geometry import wrap_angle
+
 
 @dataclass(frozen=True)
 class SensorReading:
@@ -100,7 +102,7 @@ class Camera:
             else:
                 seen, body_bearing, measured_width = self._backend.measure(qpos)
                 visible = seen & in_range
-                measured_bearing = (heading + body_bearing + np.pi) % (2.0 * np.pi) - np.pi
+                measured_bearing = wrap_angle(heading + body_bearing)
                 if self._frames % self._panorama_every == 0:
                     self.panorama = self._backend.panorama(self._panorama_index)
             self._held = (visible, np.where(visible, measured_bearing, 0.0), np.where(visible, measured_width, 0.0))
