@@ -24,9 +24,6 @@ With the geometric (noise-free) camera, all three agree closely; the README tabu
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
 ESTIMATORS = ("finite_difference", "least_squares", "kalman")
@@ -91,12 +88,6 @@ class LeastSquares:
                 slope *= gain * gain
             rate[i] = slope
         return rate
-
-
-@dataclass
-class _KalmanState:
-    x: np.ndarray   # (N, 2): theta, theta_dot
-    p: np.ndarray   # (N, 2, 2) covariance
 
 
 class Kalman:
