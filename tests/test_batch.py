@@ -10,6 +10,7 @@ dm_control environment. Every field of every record must be bit-identical, outco
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import fields
 
 import numpy as np
@@ -186,3 +187,22 @@ def test_disturbed_scenarios_are_rejected_by_name():
     law = LAWS["expansion_rate"]
     with pytest.raises(InputError, match=r"scenarios\[1\].*actuator.lag_s = 0.2.*run_episode"):
         run_batch([scenario, lagged], (law, law.Params()))
+
+
+@pytest.mark.parametrize("sensor_change,needle", [
+    ({"mode": "rendered"}, "sensor.mode = rendered"),
+    ({"rate_hz": 5.0}, "sensor.rate_hz = 5.0"),
+    ({"estimator": "kalman"}, "sensor.estimator = kalman"),
+])
+def test_camera_settings_the_batch_does_not_model_are_rejected_by_name(sensor_change, needle):
+    """The batch reads the geometric camera every control step with the finite difference: anything else is refused
+    rather than silently flown with the wrong sensor."""
+    from dataclasses import replace
+
+    from uav_mj.errors import InputError
+
+    scenario = random_scenario(np.random.default_rng(SEED + 5), 0)
+    other = replace(scenario, sensor=replace(scenario.sensor, **sensor_change))
+    law = LAWS["expansion_rate"]
+    with pytest.raises(InputError, match=re.escape(needle)):
+        run_batch([scenario, other], (law, law.Params()))

@@ -91,7 +91,7 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
     for i, s in enumerate(scenarios):
         why = unsupported(s)
         if why is not None:
-            raise InputError(f"scenarios[{i}] ({s.name!r}): {why} is a disturbance the batched path does not model "
+            raise InputError(f"scenarios[{i}] ({s.name!r}): {why} is not modelled by the batched path "
                              "yet; fly it with run_episode (uav_mj.episode)")
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(scenarios):
@@ -105,13 +105,20 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
 
 
 def unsupported(scenario: Scenario) -> str | None:
-    """The first configured disturbance the batched path does not model yet (as `field = value`), or None."""
+    """The first configured feature the batched path does not model yet (as `field = value`), or None.
+
+    The batch models the geometric camera read every control step with the paper's finite difference, and no
+    disturbance.
+    """
     a, sen = scenario.actuator, scenario.sensor
     checks = [("wind", scenario.wind.active, "configured"), ("actuator.lag_s", a.lag_s > 0.0, a.lag_s),
               ("actuator.delay_s", a.delay_s > 0.0, a.delay_s),
               ("actuator.max_bank_deg", a.max_bank_deg is not None, a.max_bank_deg),
               ("sensor errors", sensor_errors_active(sen), "configured"),
-              ("sensor.size_prior_error_rel", sen.size_prior_error_rel != 0.0, sen.size_prior_error_rel)]
+              ("sensor.size_prior_error_rel", sen.size_prior_error_rel != 0.0, sen.size_prior_error_rel),
+              ("sensor.mode", sen.mode != "geometric", sen.mode),
+              ("sensor.rate_hz", sen.rate_hz is not None, sen.rate_hz),
+              ("sensor.estimator", sen.effective_estimator != "finite_difference", sen.effective_estimator)]
     for name, on, value in checks:
         if on:
             return f"{name} = {value}"
