@@ -407,7 +407,10 @@ class _Group:
         cut = {k: np.concatenate([blk[k][:, i] for blk in blocks])[:rows] for k in (*_PER_STEP, "xy")}
         cut.update({k: np.concatenate([blk[k][:, i, :n] for blk in blocks])[:rows] for k in _PER_SLOT})
         cut["visible"] = cut["visible"] > 0.5
-        return EpisodeRecord(scenario=s, outcome=self.outcome[i], error=self.error[i], **cut)
+        # The geometric camera takes a frame every control step and renders no panorama (as in the single path).
+        return EpisodeRecord(scenario=s, outcome=self.outcome[i], error=self.error[i], **cut,
+                             sensed=np.ones(rows, dtype=bool), camera_time=np.array([]),
+                             camera=np.zeros((0, 0, 0), dtype=np.uint8))
 
 
 def _take(obs: Observation, rows: np.ndarray) -> Observation:
