@@ -129,7 +129,7 @@ class UavTask(control.Task):
         # NaN passes through unclipped: MuJoCo flags it (mjWARN_BADCTRL) and the episode ends in physics_error.
         self.applied = commanded if math.isnan(commanded) else min(max(commanded, -self._limit), self._limit)
         physics.data.ctrl[self.world.actuator_yaw] = self.applied
-        self.achieved = float("nan")
+        self.achieved = math.nan
         self._turn_rate_before = float(physics.data.qvel[self._yaw_dof])
         if self._wind is not None:
             self._apply_wind(physics, float(self.observation.heading), self.position)
