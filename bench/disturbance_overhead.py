@@ -18,7 +18,7 @@ from controllers.registry import LAWS
 from tasks.registry import TASKS
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.scenario import Actuator, Gust, Scenario, SensorSpec, Wind
+from uav_mj.scenario import Actuator, Gust, Scenario, Wind
 
 TASK, LAW = "two_obstacles", "expansion_rate"
 QUICK_TIME_LIMIT_S = 500.0

@@ -10,22 +10,18 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, NoReturn, Sequence
+from typing import Any, Sequence
 
 from tasks.campaign_episode import ENGINES, RECORD_MODES
 from tasks.campaign_spec import CampaignSpec, expand, load_spec, spec_from_dict
+from tasks.cli import Parser, guarded
 from uav_mj.errors import InputError
 
 DEFAULT_CAMPAIGN = Path(__file__).resolve().parent / "campaigns" / "default.toml"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise InputError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m tasks.campaign", description=__doc__.splitlines()[0])
+    p = Parser(prog="python -m tasks.campaign", description=__doc__.splitlines()[0])
     p.add_argument("campaign", nargs="?", type=Path,
                    help="campaign TOML file (default: tasks/campaigns/default.toml, unless --generator is given)")
     p.add_argument("--summarize", type=Path, metavar="RESULTS", help="print the summary table of a results CSV")
@@ -92,11 +88,7 @@ def resolve_spec(args: argparse.Namespace) -> CampaignSpec:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        return _main(argv)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return guarded(_main, argv)
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -10,14 +10,14 @@ runs (or resumes) the default campaign into `<out>/campaign/`.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import Sequence
 
 import numpy as np
 
+from tasks.cli import Parser, guarded
 from uav_mj.errors import InputError
 
 # (figure, task, law): the paper's figure numbers (the text is off by one in places; DESIGN errata).
@@ -30,11 +30,6 @@ CAPTIONS = {
     2: "Avoid a single obstacle", 3: "Path through two obstacles", 4: "Obstacle with size estimation error",
     5: "Single obstacle, angular width", 6: "Two obstacles, angular width", 7: "Size estimation error, angular width",
 }
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise InputError(message)
 
 
 def _pyplot():
@@ -176,15 +171,11 @@ def campaign_section(results: Path, out: Path) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        return _main(argv)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return guarded(_main, argv)
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    p = _Parser(prog="python -m tasks.report", description=__doc__.splitlines()[0])
+    p = Parser(prog="python -m tasks.report", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("logs/report"), help="output folder (default logs/report)")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--results", type=Path, help="an existing campaign results CSV")

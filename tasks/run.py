@@ -12,11 +12,12 @@ from dataclasses import fields, replace
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import Sequence
 
 from controllers.registry import DEFAULT_LAW, LAWS, get_law, params_as_dict, parse_params
 from tasks import overrides
 from tasks.registry import DESCRIPTIONS, GALLERY, TASKS, get_task
+from tasks.cli import Parser, guarded
 from uav_mj.errors import GLUnavailableError, InputError
 from uav_mj.expansion import ESTIMATORS
 from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
@@ -24,13 +25,8 @@ from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
 DEFAULT_OUT = Path("logs")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        raise InputError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m tasks.run", description=__doc__.splitlines()[0])
+    p = Parser(prog="python -m tasks.run", description=__doc__.splitlines()[0])
     source = p.add_mutually_exclusive_group()
     source.add_argument("--task", help="a named task (see --list)")
     source.add_argument("--scenario", type=Path, help="a scenario TOML file")
@@ -118,11 +114,7 @@ def human_summary(data: dict) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        return _main(argv)
-    except (InputError, GLUnavailableError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return guarded(_main, argv)
 
 
 def _main(argv: Sequence[str] | None) -> int:

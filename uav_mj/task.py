@@ -181,7 +181,6 @@ class UavTask(control.Task):
         if not np.isfinite(state).all():
             raise control.PhysicsError("non-finite state: qpos/qvel contain NaN or Inf")
         uav = state.take(self._uav_state)   # a fresh copy: x, y, yaw, x_dot, y_dot, yaw_rate
-        w = self.world
         self.position = uav[:2]
         self.reading, self.sensed = self.camera.read(physics.data.qpos, self.position, uav[3:5], float(uav[2]))
         if self._errors is not None:  # every control step, on the camera's (possibly held) frame
