@@ -18,12 +18,17 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     if isinstance(a, float):
         # One angle (the heading, the goal bearing: several per control step) is wrapped as a float: the same IEEE
         # operations as numpy's, without its per-call overhead. Python's round() on a float is half-to-even like
-        # np.rint; math.tau == 2.0 * np.pi. round() cannot take inf or NaN, which wrap to NaN as in numpy.
+        # np.rint; math.tau == 2.0 * np.pi; + 0.0 turns -0.0 into 0.0 as numpy's rint path does. round() cannot
+        # take inf or NaN, which wrap to NaN as in numpy.
         if not math.isfinite(a):
             return math.nan
-        w = a - math.tau * round(a / math.tau)
+        w = a - math.tau * round(a / math.tau) + 0.0
         return -math.pi if w >= math.pi else w
     a = np.asarray(a)
+    if (np.abs(a) < np.pi).all():
+        # Already wrapped (the usual case: bearings from arctan2, small offsets): the reduction below would give
+        # a + 0.0 exactly, so skip it.
+        return a + 0.0
     w = a - math.tau * np.rint(a / math.tau)   # np.rint: np.round's zero-decimals kernel, without its dispatch
     return np.where(w >= np.pi, -np.pi, w)
 
