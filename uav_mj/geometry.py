@@ -25,7 +25,7 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
         w = a - math.tau * round(a / math.tau) + 0.0
         return -math.pi if w >= math.pi else w
     a = np.asarray(a)
-    if (np.abs(a) < np.pi).all():
+    if a.size and np.abs(a).max() < np.pi:
         # Already wrapped (the usual case: bearings from arctan2, small offsets): the reduction below would give
         # a + 0.0 exactly, so skip it.
         return a + 0.0
