@@ -52,8 +52,8 @@ _MAX_RATE = 1e6
 _MAX_DISTANCE = 1e9
 
 
-# ndarray.clip is np.clip's own kernel without its two Python dispatch layers (half the cost on tiny arrays).
-
+# The clips below call ndarray.clip: np.clip's own kernel without its two Python dispatch layers (half the cost on
+# tiny arrays, and a law clips two or three fields every control step).
 def clip_rate(x: np.ndarray) -> np.ndarray:
     """A turn rate or expansion rate (rad/s), clipped to +-1e6."""
     return np.asarray(x).clip(-_MAX_RATE, _MAX_RATE)
