@@ -231,9 +231,12 @@ def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
     poses = [np.array([x, 10.0 * np.sin(x / 80.0), 0.2 * np.sin(x / 50.0)]) for x in xs]
     velocity = np.array([0.9, 0.0])
 
+    data = mujoco.MjData(world.model)
+
     def sensor() -> int:
         for q in poses:
-            camera.read(q, q[:2], velocity, float(q[2]))
+            data.qpos[:] = q
+            camera.read(data, q[:2], velocity, float(q[2]), world.obstacle_xy)
         return frames
 
     def render_only() -> int:

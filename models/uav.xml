@@ -31,11 +31,12 @@
       <!-- Inertia centred on the joint origin so translation and yaw do not couple. Approximate values. -->
       <inertial pos="0 0 0" quat="1 0 0 0" mass="5" diaginertia="6 3 9"/>
       <site name="cg" pos="0 0 0" size="0.2"/>
-      <!-- Visual only, span 10 m = the paper's 5 m UAV radius. -->
-      <geom name="fuselage" type="capsule" fromto="-2.5 0 0 2.5 0 0" size="0.3" rgba="0.85 0.85 0.9 1"/>
-      <geom name="wing" type="box" pos="0.4 0 0" size="0.5 5 0.05" rgba="0.2 0.4 0.8 1"/>
-      <geom name="tailplane" type="box" pos="-2.2 0 0" size="0.3 1.4 0.04" rgba="0.2 0.4 0.8 1"/>
-      <geom name="fin" type="box" pos="-2.2 0 0.5" size="0.3 0.04 0.5" rgba="0.8 0.3 0.2 1"/>
+      <!-- Visual only, span 10 m = the paper's 5 m UAV radius. Geom group 1: the rendered sensor hides it, so the
+           vehicle never sees itself (obstacles are in group 0). -->
+      <geom name="fuselage" type="capsule" fromto="-2.5 0 0 2.5 0 0" size="0.3" rgba="0.85 0.85 0.9 1" group="1"/>
+      <geom name="wing" type="box" pos="0.4 0 0" size="0.5 5 0.05" rgba="0.2 0.4 0.8 1" group="1"/>
+      <geom name="tailplane" type="box" pos="-2.2 0 0" size="0.3 1.4 0.04" rgba="0.2 0.4 0.8 1" group="1"/>
+      <geom name="fin" type="box" pos="-2.2 0 0.5" size="0.3 0.04 0.5" rgba="0.8 0.3 0.2 1" group="1"/>
       <!-- The spherical camera: a cubemap of 90-degree pinhole cameras at the body origin (uav_mj/camera.py).
            MuJoCo cameras look along their -z axis with +y up; xyaxes gives the image's right and up in the body
            frame. The four horizon faces (front +x, left +y, back -x, right -y) cover planar flight; up and down

@@ -6,13 +6,14 @@ many random scenarios). The single-episode dm_control path stays the reference a
 fast path for campaigns that use the geometric sensor.
 
 How: episodes that share the model's dynamics (`world.dynamics_key`: the timestep and the actuator limit —
-obstacles are visual-only) and the control period and the observation's slot count are one *group*, stepped by one
+obstacles are visual-only), the control period, the observation's slot count and whether obstacles move are one
+*group*, stepped by one
 `mujoco.batch.Batch` in lockstep, one `Batch.step(nstep=substeps)` per control period (MuJoCo's thread pool, no
 Python per episode). Around it, per control period and vectorised over the group's running episodes in numpy: the
 geometric sensor (`sensors.geometric`), the finite-difference estimator (`expansion.FiniteDifference`), the
 steering laws (their `terms` take leading batch dims), the actuator limit, the collision and goal checks
-(`geometry.segment_distance`) and the time limit — the very functions the single path calls, on arrays with a
-leading episode dim. An episode that ends (goal, collision, time limit, physics error) drops out of the running set.
+(`geometry.segment_distance`; with moving obstacles `geometry.positions_at` and `relative_segment_distance`) and
+the time limit — the very functions the single path calls, on arrays with a leading episode dim. An episode that ends (goal, collision, time limit, physics error) drops out of the running set.
 
 Scope: the undisturbed harness. A scenario with wind, actuator lag / delay / turn limit or sensor errors is rejected
 (`unsupported`) — those run through `run_episode` until the batch models them too.
@@ -37,7 +38,7 @@ import numpy as np
 from uav_mj import world as world_module
 from uav_mj.errors import InputError
 from uav_mj.expansion import FiniteDifference
-from uav_mj.geometry import segment_distance, wrap_angle
+from uav_mj.geometry import positions_at, relative_segment_distance, segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.record import EpisodeRecord
 from uav_mj.scenario import Scenario
@@ -95,7 +96,9 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
                              "yet; fly it with run_episode (uav_mj.episode)")
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(scenarios):
-        groups.setdefault((world_module.dynamics_key(s), s.sim.control_period_s, s.slots), []).append(i)
+        # Moving obstacles take the relative-motion code path (as in UavTask), so they form groups of their own.
+        key = (world_module.dynamics_key(s), s.sim.control_period_s, s.slots, s.moving_obstacles)
+        groups.setdefault(key, []).append(i)
     records: list[EpisodeRecord | None] = [None] * len(scenarios)
     for members in groups.values():
         group = _Group([scenarios[i] for i in members], [keys[i] for i in members], fns, nthread)
@@ -149,7 +152,9 @@ def _policy(spec: PolicySpec) -> tuple[Any, Policy]:
 class _Lanes:
     """Per-episode constants of a group, (M, ...) arrays, re-sliced to the running episodes when one ends."""
 
-    obstacle_xy: np.ndarray        # (M, S, 2) m, padded
+    obstacle_xy: np.ndarray        # (M, S, 2) m, padded: the centres at t = 0
+    velocity: np.ndarray           # (M, S, 2) m/s, constant (0 for standing obstacles and in padding)
+    near_margin: np.ndarray        # (M,) m: UavTask's margin of the near test (NEAR_MARGIN_M + obstacle step)
     radius: np.ndarray             # (M, S) m, true (0 in padding)
     assumed: np.ndarray            # (M, S) m, size priors (0 in padding: the observation's empty slots)
     range_m: np.ndarray            # (M, S) m, sensing range (-1 in padding: never visible)
@@ -183,11 +188,13 @@ class _Group:
         self.period = first.sim.control_period_s
         # dm_control.rl.control.Environment: the episode ends once step_count >= time_limit / control_timestep.
         self.step_limit = np.array([s.time_limit_s / period for s in scenarios])
+        self.moving = first.moving_obstacles
         self.lanes = self._lanes(scenarios)
 
     def _lanes(self, scenarios: list[Scenario]) -> _Lanes:
         m, slots = len(scenarios), self.slots
         xy = np.full((m, slots, 2), _PAD_XY)
+        velocity = np.zeros((m, slots, 2))
         radius = np.full((m, slots), _PAD_RADIUS)
         assumed = np.zeros((m, slots))
         range_m = np.full((m, slots), _PAD_THRESHOLD)
@@ -196,11 +203,15 @@ class _Group:
             n = len(s.obstacles)
             if n:
                 xy[i, :n] = [o.position for o in s.obstacles]
+                velocity[i, :n] = [o.velocity for o in s.obstacles]
                 radius[i, :n] = [o.radius for o in s.obstacles]
                 assumed[i, :n] = [o.assumed_radius for o in s.obstacles]
                 range_m[i, :n] = s.sensor.range
                 collision[i, :n] = radius[i, :n] + s.uav.radius
-        return _Lanes(obstacle_xy=xy, radius=radius, assumed=assumed, range_m=range_m, collision=collision,
+        speed = np.hypot(velocity[..., 0], velocity[..., 1]).max(axis=1, initial=0.0)
+        near_margin = NEAR_MARGIN_M + (speed * self.period if self.moving else np.zeros(m))
+        return _Lanes(obstacle_xy=xy, velocity=velocity, near_margin=near_margin, radius=radius, assumed=assumed,
+                      range_m=range_m, collision=collision,
                       goal=np.array([s.goal.position for s in scenarios], dtype=float),
                       goal_radius=np.array([s.goal.radius for s in scenarios]),
                       uav_radius=np.array([s.uav.radius for s in scenarios]),
@@ -238,7 +249,7 @@ class _Group:
         lanes = self.lanes
         estimator = FiniteDifference((m, slots), self.period)
         groups = self._policy_groups(active)
-        position, observation, _ = self._sense(cols, lanes, estimator, qpos, qvel, time, k=0)
+        position, observation, _, centres = self._sense(cols, lanes, estimator, qpos, qvel, time, k=0)
         k = 0
         while len(active):
             # -- steer (UavTask.before_step), one vectorised call per policy group
@@ -285,7 +296,7 @@ class _Group:
                     self.outcome[i] = PHYSICS_ERROR
                     self.rows[i] = k + 1             # the command row of the failed step, no new state
                 keep = ~failed
-                active, lanes, position = active[keep], lanes.take(keep), position[keep]
+                active, lanes, position, centres = active[keep], lanes.take(keep), position[keep], centres[keep]
                 cols = active
                 estimator.select(np.flatnonzero(keep))
                 groups = self._policy_groups(active)
@@ -293,16 +304,21 @@ class _Group:
                     break
 
             # -- sense the new state, then the Task's checks (UavTask.after_step) and the time limit
-            previous = position
-            position, observation, distance_now = self._sense(cols, lanes, estimator, qpos, qvel, time, k=k + 1)
+            previous, previous_centres = position, centres
+            position, observation, distance_now, centres = self._sense(cols, lanes, estimator, qpos, qvel, time,
+                                                                       k=k + 1)
             # The chord flown passes no closer to a centre than (distance at its end) - (its length): exact chord
             # distances only where that bound comes within NEAR_MARGIN_M of a threshold, as UavTask.after_step.
             chord = position - previous
-            reach = np.hypot(chord[:, 0], chord[:, 1]) + NEAR_MARGIN_M
+            reach = np.hypot(chord[:, 0], chord[:, 1]) + lanes.near_margin
             collided = np.zeros(len(active), dtype=bool)
             near = np.flatnonzero((distance_now - lanes.collision <= reach[:, None]).any(axis=1))
             if len(near):
-                distance = segment_distance(previous[near], position[near], lanes.obstacle_xy[near])
+                if self.moving:
+                    distance = relative_segment_distance(previous[near, None, :] - previous_centres[near],
+                                                         position[near, None, :] - centres[near])
+                else:
+                    distance = segment_distance(previous[near], position[near], lanes.obstacle_xy[near])
                 collided[near] = (distance <= lanes.collision[near]).any(axis=1)
             reached = np.zeros(len(active), dtype=bool)
             near = np.flatnonzero(~collided & (observation.goal_distance - lanes.goal_radius <= reach))
@@ -317,7 +333,7 @@ class _Group:
                     self.outcome[i] = COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT
                     self.rows[i] = k + 1
                 keep = ~done
-                active, lanes, position = active[keep], lanes.take(keep), position[keep]
+                active, lanes, position, centres = active[keep], lanes.take(keep), position[keep], centres[keep]
                 observation = _take(observation, keep)
                 cols = active
                 estimator.select(np.flatnonzero(keep))
@@ -374,7 +390,12 @@ class _Group:
         w = self.world
         q, v = qpos[cols], qvel[cols]
         position = q[:, w.qpos_adr[:2]]
-        reading = geometric(position, v[:, w.dof_adr[:2]], lanes.obstacle_xy, lanes.radius, lanes.range_m)
+        if self.moving:
+            centres = positions_at(lanes.obstacle_xy, lanes.velocity, time[cols])
+            reading = geometric(position, v[:, w.dof_adr[:2]], centres, lanes.radius, lanes.range_m, lanes.velocity)
+        else:
+            centres = lanes.obstacle_xy
+            reading = geometric(position, v[:, w.dof_adr[:2]], centres, lanes.radius, lanes.range_m)
         width_rate = estimator.update(reading.width, reading.visible)
         heading, turn_rate = q[:, w.qpos_adr[2]], v[:, w.dof_adr[2]].copy()   # q, v are views of the live state
         to_goal = lanes.goal - position
@@ -399,7 +420,7 @@ class _Group:
         rec["true_bearing"][r, cols] = reading.true_bearing
         rec["true_width"][r, cols] = reading.true_width
         rec["true_width_rate"][r, cols] = reading.true_width_rate
-        return position, observation, reading.true_distance
+        return position, observation, reading.true_distance, centres
 
     def _record(self, i: int) -> EpisodeRecord:
         s, rows, n = self.scenarios[i], int(self.rows[i]), len(self.scenarios[i].obstacles)

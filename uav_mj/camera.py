@@ -8,9 +8,10 @@ How it works (README, "The rendered camera"):
   back, left, so that one buffer row is a continuous ring of 4R pixel columns at *decreasing* body azimuth, from
   +45 deg round to +45 - 360 deg (the +-180 deg seam lies in the middle of the back face). With `faces = 6` the up and
   down faces are rendered too (they show the sky and the ground; planar bearings and widths come from the ring).
-- Segmentation: MuJoCo's `mjRND_SEGMENT | mjRND_IDCOLOR` colour every pixel with its scene-geom index + 1; only
-  static (world-body) geoms are drawn (`mjCAT_STATIC`), so the vehicle never sees itself; the per-frame table maps
-  scene geoms to obstacle indices.
+- Segmentation: MuJoCo's `mjRND_SEGMENT | mjRND_IDCOLOR` colour every pixel with its scene-geom index + 1; the
+  vehicle's own geoms (geom group 1) are hidden, so it never sees itself; standing obstacles are world-body geoms and
+  moving ones sit on mocap bodies, placed from the simulation's `mocap_pos`; the per-frame table maps scene geoms to
+  obstacle indices.
 - Vertical cylinders seen by cameras with vertical image planes have vertical silhouettes: every pixel column is
   either covered over the whole horizon band or not at all, so one row (the one just above the horizon) carries all
   the planar information. Column k's centre lies at azimuth -f pi/2 - atan(x_k) (face f, x_k its normalised image
@@ -39,6 +40,8 @@ HORIZON_FACES = ("front", "right", "back", "left")   # buffer order: one continu
 EXTRA_FACES = ("up", "down")
 CAMERA_PREFIX = "sensor/"
 FACES_CHOICES = (4, 6)
+VEHICLE_GEOM_GROUP = 1   # models/uav.xml puts the vehicle's geoms here
+_DRAWN = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC   # world-body and mocap-body obstacles
 
 
 def gl_help(detail: str) -> str:
@@ -127,6 +130,7 @@ class CubemapCamera:
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
         self._option = mujoco.MjvOption()
+        self._option.geomgroup[VEHICLE_GEOM_GROUP] = 0
         self._perturb = mujoco.MjvPerturb()
         self._cameras = []
         for name in names:
@@ -147,8 +151,8 @@ class CubemapCamera:
     def render(self, data: mujoco.MjData) -> None:
         """Draw every face into the offscreen buffer (positions from `data`'s last forward kinematics)."""
         self._gl.make_current()
-        mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0],
-                               mujoco.mjtCatBit.mjCAT_STATIC, self._scene)
+        mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0], _DRAWN,
+                               self._scene)
         for i, (cam, rect) in enumerate(zip(self._cameras, self._viewports)):
             if i:
                 mujoco.mjv_updateCamera(self.model, data, cam, self._scene)
@@ -181,16 +185,21 @@ class CubemapCamera:
         lut = self._lookup()
         return lut[np.minimum(self._codes(self._image_rgb[::-1]), len(lut) - 1)]
 
-    def pose(self, qpos: np.ndarray) -> mujoco.MjData:
-        """Place the cameras for a joint configuration (in the camera's own MjData) and return that data."""
+    def pose(self, qpos: np.ndarray, mocap_pos: np.ndarray | None = None) -> mujoco.MjData:
+        """Place the cameras for a joint configuration and the moving obstacles at `mocap_pos` (nmocap, 3), in the
+        camera's own MjData, and return that data."""
         self._data.qpos[:] = qpos
+        if mocap_pos is not None:
+            self._data.mocap_pos[:] = mocap_pos
         mujoco.mj_kinematics(self.model, self._data)
         mujoco.mj_camlight(self.model, self._data)
         return self._data
 
-    def measure(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Render at `qpos` and extract: visible (N,), body-frame bearing (N,) rad, width (N,) rad."""
-        self.render(self.pose(qpos))
+    def measure(self, qpos: np.ndarray, mocap_pos: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray,
+                                                                                      np.ndarray]:
+        """Render at `qpos` (moving obstacles at `mocap_pos`) and extract: visible (N,), body-frame bearing (N,)
+        rad, width (N,) rad."""
+        self.render(self.pose(qpos, mocap_pos))
         return extract(self.ring_ids(), self.boundaries, self._n)
 
     def panorama(self, index: np.ndarray) -> np.ndarray:

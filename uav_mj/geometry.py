@@ -48,14 +48,30 @@ def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.nd
     return np.hypot(cx - (ax + t * abx), cy - (ay + t * aby))
 
 
+def positions_at(start_xy: np.ndarray, velocity: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Constant-velocity obstacle positions start + velocity x t: (..., N, 2) for times t of shape (...)."""
+    return start_xy + velocity * np.asarray(t)[..., None, None]
+
+
+def relative_segment_distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distance from the origin to each segment p-q, (..., 2) -> (...): the closest approach over one step when
+    p and q are the UAV's position relative to an obstacle at the step's ends. Exact when both move in straight
+    lines at constant speed over the step (the UAV's chord; an obstacle's constant velocity). Elementwise, so
+    batched and single episodes agree bit for bit."""
+    px, py = p[..., 0], p[..., 1]
+    dx, dy = q[..., 0] - px, q[..., 1] - py
+    denom = dx * dx + dy * dy
+    t = np.where(denom > 0.0, (-(px * dx + py * dy) / np.where(denom > 0.0, denom, 1.0)).clip(0.0, 1.0), 0.0)
+    return np.hypot(px + t * dx, py + t * dy)
+
+
 def path_min_distance(xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Minimum distance from each centre (N, 2) to a polyline xy (T, 2), segment by segment (exact on chords)."""
+    """Minimum distance from each centre to a polyline xy (T, 2), segment by segment (exact on chords).
+
+    `centres` is (N, 2) for standing obstacles or (T, N, 2) for their positions at the polyline's times (moving
+    ones: the distance is then the closest approach of the relative motion, exact for constant velocities).
+    """
+    rel = xy[:, None, :] - centres                              # (T, N, 2): the UAV seen from each centre
     if len(xy) == 1:
-        return np.hypot(*(centres - xy[0]).T)
-    a, ab = xy[:-1], np.diff(xy, axis=0)                        # (T-1, 2)
-    denom = np.einsum("ij,ij->i", ab, ab)                       # (T-1,)
-    rel = centres[None, :, :] - a[:, None, :]                   # (T-1, N, 2)
-    t = np.einsum("tnk,tk->tn", rel, ab) / np.where(denom > 0, denom, 1.0)[:, None]
-    t = np.clip(np.where(denom[:, None] > 0, t, 0.0), 0.0, 1.0)
-    gap = rel - t[..., None] * ab[:, None, :]
-    return np.hypot(gap[..., 0], gap[..., 1]).min(axis=0)
+        return np.hypot(rel[0, :, 0], rel[0, :, 1])
+    return relative_segment_distance(rel[:-1], rel[1:]).min(axis=0)

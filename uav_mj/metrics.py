@@ -32,7 +32,7 @@ class ObstacleMetrics:
     name: str
     min_distance_m: float   # centre to centre, as the paper's "minimum distance"
     min_clearance_m: float  # UAV centre to the obstacle surface: min_distance_m - radius
-    passed_on: str          # "left" or "right": the obstacle's side relative to the UAV's track at closest approach
+    passed_on: str          # "left"/"right": the obstacle's side of the UAV's relative track at closest approach
     perception: Perception
 
 
@@ -61,21 +61,24 @@ def perception(record: EpisodeRecord, i: int) -> Perception:
 
 def evaluate(record: EpisodeRecord) -> EpisodeMetrics:
     s = record.scenario
-    centres = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
+    centres = record.obstacle_xy                                  # (T, N, 2): moving obstacles move
     radii = np.array([o.radius for o in s.obstacles], dtype=float)
-    # Segment-wise minimum: exact on each step's straight chord, so no pass between samples is missed.
+    # Segment-wise minimum of the relative motion: exact on each step's chord, so no pass between samples is missed.
     min_distance = path_min_distance(record.xy, centres) if len(radii) else np.zeros(0)
     clearance = min_distance - radii
     line = math.atan2(s.goal.position[1] - s.uav.start[1], s.goal.position[0] - s.uav.start[0])
     deviation = np.abs(wrap_angle(record.heading - line))
     dt = s.sim.control_period_s
     applied = record.applied[np.isfinite(record.applied)]
-    closest = np.hypot(*(record.xy[:, None, :] - centres[None]).transpose(2, 0, 1)).argmin(axis=0)
+    # The side is judged in each obstacle's own frame: which way the UAV's relative track went round it.
+    rel = record.xy[:, None, :] - centres                         # (T, N, 2)
+    closest = np.hypot(rel[..., 0], rel[..., 1]).argmin(axis=0)
+    last = len(record.xy) - 1
     sides = []
     for i, k in enumerate(closest):
-        step = record.xy[min(k + 1, len(record.xy) - 1)] - record.xy[max(k - 1, 0)]
-        rel = centres[i] - record.xy[k]
-        sides.append("left" if step[0] * rel[1] - step[1] * rel[0] > 0 else "right")
+        step = rel[min(k + 1, last), i] - rel[max(k - 1, 0), i]
+        to_centre = -rel[k, i]
+        sides.append("left" if step[0] * to_centre[1] - step[1] * to_centre[0] > 0 else "right")
     return EpisodeMetrics(
         outcome=record.outcome,
         time_s=float(record.time[-1]),

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_mj.geometry import positions_at
 from uav_mj.scenario import Scenario
 
 _PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
@@ -50,6 +51,14 @@ class EpisodeRecord:
     @property
     def obstacle_names(self) -> tuple[str, ...]:
         return tuple(o.name for o in self.scenario.obstacles)
+
+    @property
+    def obstacle_xy(self) -> np.ndarray:
+        """(T, N, 2) m: every obstacle's centre at every row's time (the task's formula, so the same numbers)."""
+        obstacles = self.scenario.obstacles
+        start = np.array([o.position for o in obstacles], dtype=float).reshape(-1, 2)
+        velocity = np.array([o.velocity for o in obstacles], dtype=float).reshape(-1, 2)
+        return positions_at(start, velocity, self.time)
 
 
 class RecordBuilder:

@@ -47,10 +47,16 @@ class Obstacle:
     estimated_radius: float | None = _f(None, "m", "size prior given to size-dependent laws (default: true radius)",
                                         "float?")
     name: str | None = _f(None, "", "name in outputs (default obstacle_<n>, 1-based)", "str?")
+    velocity: Vec2 = _f((0.0, 0.0), "m/s", "constant ground velocity [east, north]: the axis is at position + "
+                                           "velocity x t (default: standing)", "vec2")
 
     @property
     def assumed_radius(self) -> float:
         return self.radius if self.estimated_radius is None else self.estimated_radius
+
+    @property
+    def moving(self) -> bool:
+        return tuple(self.velocity) != (0.0, 0.0)
 
 
 SENSOR_MODES = ("geometric", "rendered")
@@ -187,6 +193,11 @@ class Scenario:
         return self.sensor.slots if self.sensor.slots is not None else max(1, len(self.obstacles))
 
     @property
+    def moving_obstacles(self) -> bool:
+        """Some obstacle moves: the task, batch, metrics and recording then follow positions over time."""
+        return any(o.moving for o in self.obstacles)
+
+    @property
     def straight_line_m(self) -> float:
         return math.dist(self.uav.start, self.goal.position)
 
@@ -279,6 +290,7 @@ def _validate(s: Scenario) -> None:
         if o.radius is None:
             raise ValidationError(f"{where}.radius", None, "required: radius in m")
         _vec2(f"{where}.position", o.position)
+        _vec2(f"{where}.velocity", o.velocity, "m/s")
         _positive(f"{where}.radius", o.radius, "m")
         if o.estimated_radius is not None:
             _positive(f"{where}.estimated_radius", o.estimated_radius, "m")
@@ -290,6 +302,7 @@ def _validate(s: Scenario) -> None:
             raise ValidationError(f"{where}.position", list(o.position),
                                   f"overlaps the UAV at uav.start = {list(u.start)}: centre distance must exceed "
                                   f"radius + uav.radius = {o.radius + u.radius} m")
+        # A moving obstacle may cross the goal later; at the start it must not sit on it.
         if math.dist(o.position, s.goal.position) <= o.radius + u.radius:
             raise ValidationError(f"{where}.position", list(o.position),
                                   f"the goal {list(s.goal.position)} lies inside it: centre distance must exceed "

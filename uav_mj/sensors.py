@@ -26,13 +26,17 @@ class SensorReading:
     true_width_rate: np.ndarray  # (N,) rad/s, d/dt of true_width along the current velocity
 
 
-def true_geometry(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.ndarray,
-                  radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+Geometry = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def true_geometry(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.ndarray, radius: np.ndarray,
+                  obstacle_velocity: np.ndarray | None = None) -> Geometry:
     """Exact distance, bearing, width theta = 2 asin(r/d) (erratum of eq. 2) and its rate, per obstacle.
 
-    Shapes: position, velocity (..., 2); obstacle_xy (..., N, 2); radius (..., N) -> each (..., N). Leading dims
-    are a batch of episodes (uav_mj.batch); one episode has none. Every operation is elementwise (no BLAS dot), so
-    an episode's values are bit-identical whether computed alone or in a batch.
+    Shapes: position, velocity (..., 2); obstacle_xy, obstacle_velocity (..., N, 2); radius (..., N) -> each
+    (..., N). `obstacle_velocity` (moving obstacles; None: all standing) enters the rate through the relative
+    velocity. Leading dims are a batch of episodes (uav_mj.batch); one episode has none. Every operation is
+    elementwise (no BLAS dot), so an episode's values are bit-identical whether computed alone or in a batch.
     """
     rel = obstacle_xy - position[..., None, :]        # (..., N, 2)
     rx, ry = rel[..., 0], rel[..., 1]
@@ -43,19 +47,22 @@ def true_geometry(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.nd
     width = 2.0 * np.arcsin(ratio)
     # Closing speed -d(dist)/dt = (rel . v)/d ; d(theta)/dt = 2 r (-d_dot) / (d^2 sqrt(1 - r^2/d^2)); zero once inside.
     inside = ratio >= 1.0
-    closing = (rx * velocity[..., None, 0] + ry * velocity[..., None, 1]) / guarded
+    vx, vy = velocity[..., None, 0], velocity[..., None, 1]
+    if obstacle_velocity is not None:                 # the UAV's velocity relative to each obstacle
+        vx, vy = vx - obstacle_velocity[..., 0], vy - obstacle_velocity[..., 1]
+    closing = (rx * vx + ry * vy) / guarded
     root = np.sqrt(np.where(inside, 1.0, 1.0 - ratio * ratio))
     rate = np.where(inside, 0.0, 2.0 * radius * closing / (guarded ** 2 * root))
     return distance, bearing, width, rate
 
 
 def geometric(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.ndarray, radius: np.ndarray,
-              range_m: float | np.ndarray) -> SensorReading:
+              range_m: float | np.ndarray, obstacle_velocity: np.ndarray | None = None) -> SensorReading:
     """The paper's ideal camera: exact bearing and width of every obstacle within range, no occlusion.
 
     Shapes as `true_geometry`; `range_m` (m) broadcasts against (..., N) (a batch passes one range per obstacle).
     """
-    distance, bearing, width, rate = true_geometry(position, velocity, obstacle_xy, radius)
+    distance, bearing, width, rate = true_geometry(position, velocity, obstacle_xy, radius, obstacle_velocity)
     visible = distance <= range_m
     return SensorReading(visible=visible, bearing=np.where(visible, bearing, 0.0),
                          width=np.where(visible, width, 0.0), true_distance=distance, true_bearing=bearing,
@@ -79,7 +86,8 @@ class Camera:
         self.spec = s
         self.every = s.every(scenario.sim.control_period_s)
         self.period_s = self.every * scenario.sim.control_period_s
-        self._xy, self._radius, self._range = world.obstacle_xy, world.obstacle_radius, s.range
+        self._radius, self._range = world.obstacle_radius, s.range
+        self._velocity = world.obstacle_velocity if world.moving else None
         self._backend = None
         self._panorama_index = None
         if s.rendered:
@@ -96,10 +104,14 @@ class Camera:
         self._held: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.panorama: np.ndarray | None = None
 
-    def read(self, qpos: np.ndarray, position: np.ndarray, velocity: np.ndarray,
-             heading: float) -> tuple[SensorReading, bool]:
-        """This control step's reading, and whether it is a new frame."""
-        distance, bearing, width, rate = true_geometry(position, velocity, self._xy, self._radius)
+    def read(self, data, position: np.ndarray, velocity: np.ndarray, heading: float,
+             obstacle_xy: np.ndarray) -> tuple[SensorReading, bool]:
+        """This control step's reading, and whether it is a new frame.
+
+        `data`: the simulation's MjData (the rendered backend poses its cameras and the moving obstacles' mocap
+        bodies from it); `obstacle_xy` (N, 2): the obstacles' centres now.
+        """
+        distance, bearing, width, rate = true_geometry(position, velocity, obstacle_xy, self._radius, self._velocity)
         frame = self._calls % self.every == 0
         self._calls += 1
         self.panorama = None
@@ -108,7 +120,7 @@ class Camera:
             if self._backend is None:
                 visible, measured_bearing, measured_width = in_range, bearing, width
             else:
-                seen, body_bearing, measured_width = self._backend.measure(qpos)
+                seen, body_bearing, measured_width = self._backend.measure(data.qpos, data.mocap_pos)
                 visible = seen & in_range
                 measured_bearing = wrap_angle(heading + body_bearing)
                 if self._frames % self._panorama_every == 0:

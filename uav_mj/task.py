@@ -23,12 +23,13 @@ import math
 from collections import OrderedDict
 from typing import Callable
 
+import mujoco
 import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
 from uav_mj.expansion import make_estimator
-from uav_mj.geometry import segment_distance, wrap_angle
+from uav_mj.geometry import positions_at, relative_segment_distance, segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms, observation_spec
 from uav_mj.scenario import Scenario
 from uav_mj.sensor_errors import SensorErrors, active as sensor_errors_active
@@ -78,6 +79,13 @@ class UavTask(control.Task):
         self._safety_distance = world.obstacle_radius + scenario.uav.safety_radius
         self._collision_distance = world.obstacle_radius + scenario.uav.radius
         self._step_at_airspeed = scenario.uav.speed * scenario.sim.control_period_s   # m per control step
+        # Moving obstacles: their centres follow positions_at(start, velocity, t), their mocap bodies follow them,
+        # and the near test allows for how far they move in a step.
+        self._moving = world.moving
+        self._mocap_rows = np.flatnonzero(world.obstacle_mocap >= 0)
+        self._mocap_ids = world.obstacle_mocap[self._mocap_rows]
+        speeds = np.hypot(world.obstacle_velocity[:, 0], world.obstacle_velocity[:, 1])
+        self._near_margin = NEAR_MARGIN_M + (float(speeds.max()) * period if self._moving else 0.0)
         self._yaw_dof = int(world.dof_adr[2])
         # x, y, yaw, x_dot, y_dot, yaw_rate: where they sit in [qpos, qvel]
         self._uav_state = np.concatenate([world.qpos_adr, world.model.nq + world.dof_adr])
@@ -89,6 +97,7 @@ class UavTask(control.Task):
     sensed: bool                    # the reading is a new camera frame (else the last one, held)
     observation: Observation
     position: np.ndarray            # (2,) m, UAV centre
+    obstacle_xy: np.ndarray         # (N, 2) m, the obstacles' centres now
     commanded: float                # psi_ddot asked for in the last step (rad/s^2)
     applied: float                  # psi_ddot applied (clipped to the actuator limit)
     achieved: float                 # mean psi_ddot actually flown over the last step (after lag, delay, turn limit)
@@ -153,17 +162,20 @@ class UavTask(control.Task):
 
     def after_step(self, physics) -> None:
         # The previous observation's goal distance is d_g at the start of this step.
-        previous, goal_before = self.position, float(self.observation.goal_distance)
+        previous, previous_xy = self.position, self.obstacle_xy
+        goal_before = float(self.observation.goal_distance)
         self._k += 1
         self.achieved = (float(physics.data.qvel[self._yaw_dof]) - self._turn_rate_before) / self._period
         self._sense(physics)
         goal_after = float(self.observation.goal_distance)
         self._reward = (goal_before - goal_after) / self._step_at_airspeed
         chord = self.position - previous
-        reach = math.hypot(chord[0], chord[1]) + NEAR_MARGIN_M
+        reach = math.hypot(chord[0], chord[1]) + self._near_margin
         if (self.reading.true_distance - self._safety_distance <= reach).any():
-            # Near an obstacle's safety zone (which contains its collision zone): the exact chord distance.
-            distance = segment_distance(previous, self.position, self.world.obstacle_xy)
+            # Near an obstacle's safety zone (which contains its collision zone): the exact chord distance, of the
+            # motion relative to each obstacle when they move.
+            distance = (relative_segment_distance(previous - previous_xy, self.position - self.obstacle_xy)
+                        if self._moving else segment_distance(previous, self.position, self.obstacle_xy))
             if (distance < self._safety_distance).any():
                 self._reward -= SAFETY_PENALTY
             if (distance <= self._collision_distance).any():
@@ -182,7 +194,16 @@ class UavTask(control.Task):
             raise control.PhysicsError("non-finite state: qpos/qvel contain NaN or Inf")
         uav = state.take(self._uav_state)   # a fresh copy: x, y, yaw, x_dot, y_dot, yaw_rate
         self.position = uav[:2]
-        self.reading, self.sensed = self.camera.read(physics.data.qpos, self.position, uav[3:5], float(uav[2]))
+        if self._moving:
+            self.obstacle_xy = positions_at(self.world.obstacle_xy, self.world.obstacle_velocity, physics.data.time)
+            physics.data.mocap_pos[self._mocap_ids, :2] = self.obstacle_xy[self._mocap_rows]
+            # The body poses follow at once (same qpos: the vehicle's are recomputed bit for bit), so the MuJoCo
+            # state shows the obstacles where the sensor sees them.
+            mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+        else:
+            self.obstacle_xy = self.world.obstacle_xy
+        self.reading, self.sensed = self.camera.read(physics.data, self.position, uav[3:5], float(uav[2]),
+                                                     self.obstacle_xy)
         if self._errors is not None:  # every control step, on the camera's (possibly held) frame
             self.reading = self._errors.apply(self.reading)
         # The estimate changes with each new frame and is held (as a fresh array) in between.

@@ -45,7 +45,13 @@ class World:
     obstacle_radius: np.ndarray  # (N,) m, true
     obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
     obstacle_names: tuple[str, ...]
+    obstacle_velocity: np.ndarray  # (N, 2) m/s, constant (0 for standing ones)
+    obstacle_mocap: np.ndarray     # (N,) mocap ids of the moving obstacles' bodies, -1 for standing ones
     max_turn_rate: float | None = None  # rad/s, coordinated-turn limit g tan(bank_max) / airspeed
+
+    @property
+    def moving(self) -> bool:
+        return bool((self.obstacle_mocap >= 0).any())
 
     def physics(self) -> UavPhysics:
         """A fresh dm_control Physics on this model (each environment owns one)."""
@@ -108,10 +114,16 @@ def build(scenario: Scenario) -> World:
         g, c = spec.visual.global_, scenario.sensor
         g.offwidth, g.offheight = max(g.offwidth, c.faces * c.resolution), max(g.offheight, c.resolution)
     for o in scenario.obstacles:
-        spec.worldbody.add_geom(
+        # A moving cylinder stands on a mocap body, which the task moves every control step (MuJoCo's way of
+        # scripting a body's pose), so the model's state (and a rendered image) shows where it is.
+        parent, z = spec.worldbody, OBSTACLE_HEIGHT_M / 2
+        if o.moving:
+            parent = spec.worldbody.add_body(name=obstacle_geom_name(o.name), mocap=True,
+                                             pos=[o.position[0], o.position[1], 0.0])
+        parent.add_geom(
             name=obstacle_geom_name(o.name), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[o.radius, OBSTACLE_HEIGHT_M / 2, 0.0],
-            pos=[o.position[0], o.position[1], OBSTACLE_HEIGHT_M / 2],
+            pos=[0.0, 0.0, z] if o.moving else [o.position[0], o.position[1], z],
             rgba=OBSTACLE_RGBA, contype=0, conaffinity=0)
     limit = scenario.actuator.max_yaw_accel
     yaw = spec.actuator(YAW)
@@ -142,6 +154,9 @@ def build(scenario: Scenario) -> World:
         obstacle_radius=np.array([o.radius for o in scenario.obstacles], dtype=float),
         obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
         obstacle_names=tuple(o.name for o in scenario.obstacles),
+        obstacle_velocity=np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 2),
+        obstacle_mocap=np.array([model.body_mocapid[model.body(obstacle_geom_name(o.name)).id] if o.moving else -1
+                                 for o in scenario.obstacles], dtype=int),
         max_turn_rate=(None if a.max_bank_deg is None
                        else GRAVITY * math.tan(math.radians(a.max_bank_deg)) / scenario.uav.speed),
     )
