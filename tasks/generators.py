@@ -17,7 +17,8 @@ Kinds:
 - `head_on`        one cylinder on the start-goal line (constant bearing, a collision course without avoidance).
 - `gap`            two cylinders leaving a gap of a given surface-to-surface width across the start-goal line.
 - `goal_behind`    the goal directly behind a cylinder, at a given standoff.
-Moving (constant-velocity) cylinders are not supported yet: the geometric sensor and metrics assume static ones.
+- `moving_cylinders` cylinders at constant velocity, each on a collision course: it crosses the start-goal line at
+                   the point and time the UAV, flying straight, would reach it (to within a given miss distance).
 """
 
 from __future__ import annotations
@@ -95,6 +96,23 @@ class GoalBehind(Course):
     offset_max_m: float = _p(1.0, "m", "lateral offset of the obstacle, uniform in [-offset_max_m, offset_max_m]")
 
 
+@dataclass(frozen=True)
+class MovingCylinders(Course):
+    count: float = _p(1.0, "", "number of moving cylinders (a whole number, 1 to 20)")
+    radius_min_m: float = _p(5.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = _p(15.0, "m", "")
+    speed_min_mps: float = _p(0.5, "m/s", "cylinder ground speed, uniform in [min, max]")
+    speed_max_mps: float = _p(2.0, "m/s", "")
+    crossing_min_deg: float = _p(45.0, "deg", "angle between the cylinder's velocity and the course, uniform in "
+                                              "[min, max], from the left or the right (90: square crossing, 180: "
+                                              "head-on, 0: the UAV overtakes)")
+    crossing_max_deg: float = _p(135.0, "deg", "")
+    at_min: float = _p(0.3, "", "encounter point along the course, fraction in [at_min, at_max]")
+    at_max: float = _p(0.7, "", "")
+    miss_max_m: float = _p(5.0, "m", "the cylinder's axis passes the encounter point within this distance (uniform)")
+    clear_radius_m: float = _p(30.0, "m", "no cylinder surface within this distance of the start or the goal at t = 0")
+
+
 def _scenario(name: str, course: Any, obstacles: list[Obstacle]) -> Scenario:
     length = getattr(course, "length_m", 1000.0)
     goal = Goal(position=(float(length), 0.0), radius=float(getattr(course, "goal_radius_m", 1.0)))
@@ -154,6 +172,30 @@ def _build_goal_behind(p: GoalBehind, rng: np.random.Generator, name: str) -> Sc
     x = p.length_m - p.standoff_m - r
     y = float(rng.uniform(-p.offset_max_m, p.offset_max_m))
     return _scenario(name, p, [Obstacle(position=(x, y), radius=r, name="blocker")])
+
+
+def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: str) -> Scenario:
+    start, goal = np.zeros(2), np.array([p.length_m, 0.0])
+    obstacles = []
+    for i in range(int(p.count)):
+        r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
+        for _ in range(10_000):  # rejection: a cylinder that starts on the start or the goal is redrawn
+            x = float(rng.uniform(p.at_min, p.at_max)) * p.length_m
+            encounter = np.array([x, float(rng.uniform(-p.miss_max_m, p.miss_max_m))])
+            speed = float(rng.uniform(p.speed_min_mps, p.speed_max_mps))
+            angle = math.radians(float(rng.uniform(p.crossing_min_deg, p.crossing_max_deg)))
+            angle = angle if rng.random() < 0.5 else -angle    # from the right (moving north) or from the left
+            velocity = speed * np.array([math.cos(angle), math.sin(angle)])
+            xy = encounter - velocity * (x / p.speed)           # there when the UAV, flying straight, arrives
+            if min(np.hypot(*(xy - start)), np.hypot(*(xy - goal))) > p.clear_radius_m + r:
+                break
+        else:
+            raise ValidationError("clear_radius_m", p.clear_radius_m,
+                                  "leaves no start position for a cylinder on a collision course; widen the "
+                                  "crossing angles or the speed range")
+        obstacles.append(Obstacle(position=(float(xy[0]), float(xy[1])), radius=r, name=f"m{i + 1}",
+                                  velocity=(float(velocity[0]), float(velocity[1]))))
+    return _scenario(name, p, obstacles)
 
 
 # ------------------------------------------------------------------------------------------------- validation
@@ -218,6 +260,17 @@ def _check(p: Any) -> None:
                                   f"({Uav().radius + p.goal_radius_m} m)")
         if p.length_m - p.standoff_m - 2 * p.radius_max_m <= Uav().radius + 1.0:
             raise ValidationError("standoff_m", p.standoff_m, "puts the obstacle on the start for this length_m")
+    if isinstance(p, MovingCylinders):
+        if p.count != int(p.count) or not 1 <= p.count <= 20:
+            raise ValidationError("count", p.count, "must be a whole number from 1 to 20")
+        positive("radius_min_m"), ordered("radius_min_m", "radius_max_m")
+        positive("speed_min_mps"), ordered("speed_min_mps", "speed_max_mps")
+        if not 0.0 <= p.crossing_min_deg <= p.crossing_max_deg <= 180.0:
+            raise ValidationError("crossing_min_deg", p.crossing_min_deg,
+                                  "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180")
+        fraction("at_min"), fraction("at_max"), ordered("at_min", "at_max"), non_negative("miss_max_m")
+        if p.clear_radius_m < Uav().radius:
+            raise ValidationError("clear_radius_m", p.clear_radius_m, f"must be >= the UAV radius {Uav().radius} m")
 
 
 @dataclass(frozen=True)
@@ -236,6 +289,8 @@ GENERATORS: dict[str, GeneratorKind] = {g.name: g for g in (
     GeneratorKind("head_on", HeadOn, _build_head_on, "one cylinder on the start-goal line (constant bearing)"),
     GeneratorKind("gap", Gap, _build_gap, "two cylinders with a gap of given width across the line"),
     GeneratorKind("goal_behind", GoalBehind, _build_goal_behind, "the goal directly behind a cylinder"),
+    GeneratorKind("moving_cylinders", MovingCylinders, _build_moving_cylinders,
+                  "cylinders at constant velocity, each on a collision course with the straight flight"),
 )}
 
 

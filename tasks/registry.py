@@ -1,12 +1,13 @@
 """Every named task, by name. A task is a `Scenario` declared as data; `--list` shows them all.
 
 `TASKS` is the clean paper suite (the task x law invariant tests fly every one of them, and hold its idealised
-invariants, e.g. ground speed = airspeed); `GALLERY` holds the disturbed variants, which have their own tests.
+invariants, e.g. ground speed = airspeed); `GALLERY` holds what goes beyond it, the disturbed variants and the
+moving obstacles, which have their own tests.
 """
 
 from __future__ import annotations
 
-from tasks import disturbed, paper
+from tasks import disturbed, moving, paper
 from uav_mj.errors import unknown_choice
 from uav_mj.scenario import Scenario
 
@@ -19,9 +20,10 @@ DESCRIPTIONS: dict[str, str] = {
     "single_obstacle_as_flown": "scenario 1 as the paper's numbers were produced: r = 20 m at (400, 20)",
     "size_error_as_flown": "scenario 3 as the paper's numbers were produced: r = 20 m at (400, 20), prior 5 m",
     **disturbed.DESCRIPTIONS,
+    **moving.DESCRIPTIONS,
 }
 
-GALLERY: dict[str, Scenario] = {s.name: s for s in disturbed.GALLERY}
+GALLERY: dict[str, Scenario] = {s.name: s for s in (*disturbed.GALLERY, *moving.GALLERY)}
 ALL_TASKS: dict[str, Scenario] = {**TASKS, **GALLERY}
 
 

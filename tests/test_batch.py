@@ -1,6 +1,7 @@
 """Oracle: batched lockstep evaluation (uav_mj.batch.run_batch) against the single-episode path (run_episode).
 
-Random scenarios from a seeded generator — obstacle fields of 0-4 cylinders (true and assumed radii), start, goal,
+Random scenarios from a seeded generator — obstacle fields of 0-4 cylinders (true and assumed radii, standing or
+moving), start, goal,
 heading, speed, sensor range, spare observation slots, actuator limit, timestep and control period, time limit —
 under random laws and parameters, all flown in one `run_batch` call (so groups of different dynamics and slot
 counts, and episodes of one group that end at different steps, are all exercised) and one by one through the
@@ -32,6 +33,7 @@ RECORD_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name != "scenario"]
 
 def random_scenario(rng: np.random.Generator, index: int) -> Scenario:
     """One valid scenario: obstacles scattered around the start-goal line, so that they matter."""
+    motion = np.random.default_rng([index, 0x30E])   # its own stream: the other draws stay as they were
     while True:
         start = tuple(rng.uniform(-50.0, 50.0, 2))
         bearing = rng.uniform(-math.pi, math.pi)
@@ -41,13 +43,16 @@ def random_scenario(rng: np.random.Generator, index: int) -> Scenario:
         timestep = float(rng.choice([0.01, 0.005]))
         period = timestep * int(rng.choice([1, 5, 10]))
         obstacles = []
+        moving = motion.random() < 0.4       # some scenarios have moving cylinders (and some standing ones)
         for _ in range(int(rng.integers(0, 5))):
             along, across = rng.uniform(0.2, 0.9) * length, rng.normal(0.0, 15.0)
             radius = float(rng.uniform(3.0, 25.0))
             position = (start[0] + along * math.cos(bearing) - across * math.sin(bearing),
                         start[1] + along * math.sin(bearing) + across * math.cos(bearing))
             prior = None if rng.random() < 0.5 else float(radius * rng.uniform(0.25, 2.0))
-            obstacles.append(Obstacle(position=position, radius=radius, estimated_radius=prior))
+            velocity = (tuple(map(float, motion.normal(0.0, 0.5 * speed, 2))) if moving and motion.random() < 0.8
+                        else (0.0, 0.0))
+            obstacles.append(Obstacle(position=position, radius=radius, estimated_radius=prior, velocity=velocity))
         try:
             return Scenario(
                 name=f"random_{index}", goal=Goal(position=goal, radius=float(rng.uniform(0.5, 5.0))),
@@ -116,6 +121,7 @@ def test_the_random_cases_are_not_vacuous(random_cases):
     assert len({(s.sim.timestep_s, s.sim.control_period_s, s.slots) for s in scenarios}) >= 4
     assert {law.name for law, _ in policies} == set(LAWS)
     assert any(r.visible.any() and (~r.visible).any() for r in batched)   # obstacles entering and leaving range
+    assert sum(s.moving_obstacles for s in scenarios) >= 4   # moving cylinders (test_moving.py has hits on them)
 
 
 def nan_after(law, params, goal_distance_m: float):

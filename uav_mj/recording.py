@@ -7,8 +7,10 @@ a decimated view of the growing record to a running viewer; it only reads the bu
 Entity layout (timeline `sim_time`, a duration in seconds):
 
     summary                                   static markdown: scenario, controller, params, outcome
-    world/obstacles                           static circles (true radius) labelled with their names
-    world/obstacles/<name>/assumed            static circle of the size prior, only where it differs
+    world/obstacles                           circles (true radius) labelled with their names: static, or at the
+                                              map rate when some obstacle moves
+    world/obstacles/<name>/assumed            circle of the size prior, only where it differs (moves with it)
+    world/obstacles/tracks                    static line strips of the moving obstacles' tracks
     world/goal                                static point + goal-radius circle
     world/path                                static line strip of the whole flown path
     world/path/flown                          the path growing with time (points, shown up to the time cursor)
@@ -47,6 +49,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from uav_mj.geometry import positions_at
 from uav_mj.record import EpisodeRecord, RecordBuilder
 from uav_mj.scenario import Obstacle, Scenario
 
@@ -117,22 +120,23 @@ def default_blueprint(scenario: Scenario) -> rrb.Blueprint:
 # ---------------------------------------------------------------------------------------------------- static scene
 
 def _log_scene(rec: rr.RecordingStream, scenario: Scenario) -> None:
-    """Everything that does not move: obstacles, their size priors, the goal, and the series' names and colours."""
+    """Everything that does not move (and the style of what does): obstacles, their size priors, the goal, and the
+    series' names and colours. A moving obstacle's centre comes per time step (`_send_episode`, `LiveStream`)."""
     obstacles = scenario.obstacles
+    moving = scenario.moving_obstacles
     if obstacles:
         r = np.array([o.radius for o in obstacles])
-        rec.log("world/obstacles", rr.Ellipses2D(
-            centers=_display(np.array([o.position for o in obstacles])), half_sizes=np.column_stack([r, r]),
-            colors=[_colour(i) for i in range(len(obstacles))], line_radii=_LINE,
-            labels=[_obstacle_label(o) for o in obstacles], show_labels=True),
-            static=True, strict=True)
+        style = dict(half_sizes=np.column_stack([r, r]), colors=[_colour(i) for i in range(len(obstacles))],
+                     line_radii=_LINE, labels=[_obstacle_label(o) for o in obstacles], show_labels=True)
+        rec.log("world/obstacles", rr.Ellipses2D.from_fields(**style) if moving else rr.Ellipses2D(
+            centers=_display(np.array([o.position for o in obstacles])), **style), static=True, strict=True)
     for o in obstacles:
         if o.assumed_radius != o.radius:
             a = o.assumed_radius
-            rec.log(f"world/obstacles/{o.name}/assumed", rr.Ellipses2D(
-                centers=_display(o.position), half_sizes=[[a, a]], colors=[_ASSUMED_COLOUR],
-                line_radii=rr.components.Radius.ui_points(1.0), labels=[f"{o.name} assumed r̂ = {a:g} m"],
-                show_labels=False), static=True, strict=True)
+            style = dict(half_sizes=[[a, a]], colors=[_ASSUMED_COLOUR], line_radii=rr.components.Radius.ui_points(1.0),
+                         labels=[f"{o.name} assumed r̂ = {a:g} m"], show_labels=False)
+            rec.log(f"world/obstacles/{o.name}/assumed", rr.Ellipses2D.from_fields(**style) if o.moving else
+                    rr.Ellipses2D(centers=_display(o.position), **style), static=True, strict=True)
     g = scenario.goal
     rec.log("world/goal",
             rr.Points2D(positions=_display(g.position), colors=[_GOAL_COLOUR],
@@ -164,7 +168,8 @@ def _log_scene(rec: rr.RecordingStream, scenario: Scenario) -> None:
 
 def _obstacle_label(o: Obstacle) -> str:
     prior = "" if o.assumed_radius == o.radius else f", assumed r̂ = {o.assumed_radius:g} m"
-    return f"{o.name} (r = {o.radius:g} m{prior})"
+    motion = f", v = [{o.velocity[0]:g}, {o.velocity[1]:g}] m/s" if o.moving else ""
+    return f"{o.name} (r = {o.radius:g} m{prior}{motion})"
 
 
 def _series_styles(scenario: Scenario) -> list[tuple[str, str, tuple[int, int, int]]]:
@@ -202,8 +207,10 @@ def _summary_markdown(record: EpisodeRecord, controller: str, params: Mapping[st
     lines += ["", f"UAV: start {list(u.start)} m, heading {u.heading_deg:g}°, speed {u.speed:g} m/s, "
               f"radius {u.radius:g} m, safety radius {u.safety_radius:g} m",
               f"Goal: {list(g.position)} m, radius {g.radius:g} m · sensor range {s.sensor.range:g} m",
-              "", "| obstacle | position [m] | radius [m] | assumed radius [m] |", "|---|---|---|---|"]
-    lines += [f"| {o.name} | {list(o.position)} | {o.radius:g} | {o.assumed_radius:g} |" for o in s.obstacles]
+              "", "| obstacle | position at t = 0 [m] | velocity [m/s] | radius [m] | assumed radius [m] |",
+              "|---|---|---|---|---|"]
+    lines += [f"| {o.name} | {list(o.position)} | {list(o.velocity)} | {o.radius:g} | {o.assumed_radius:g} |"
+              for o in s.obstacles]
     lines += ["", "Map: x east, north up (world/ entities are logged with y negated, since Rerun's 2D view "
               "draws y downwards)."]
     return "\n".join(lines)
@@ -243,6 +250,8 @@ def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord) -> None:
             strict=True)
         rec.send_columns("world/path/flown", indexes=times, columns=rr.Points2D.columns(positions=p), strict=True)
         rec.log("world/path", rr.LineStrips2D([p], colors=[_PATH_COLOUR], radii=_LINE), static=True, strict=True)
+        if record.scenario.moving_obstacles:
+            _send_moving_obstacles(rec, record, rows, times)
         if record.scenario.wind.active:
             wind = np.column_stack([record.wind_east[rows], record.wind_north[rows]])
             wind = np.where(np.isfinite(wind), wind, 0.0)  # the last row has no step, hence no wind
@@ -275,6 +284,24 @@ def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord) -> None:
         _send_series(rec, "wind/velocity/north", t, record.wind_north)
     _send_series(rec, "control/goal_term", t, record.goal_term)
     _send_series(rec, "control/damping_term", t, record.damping_term)
+
+
+def _send_moving_obstacles(rec: rr.RecordingStream, record: EpisodeRecord, rows: np.ndarray,
+                           times: list[rr.TimeColumn]) -> None:
+    """Every obstacle's centre at the map rate (standing ones repeat), size priors with them, and the tracks."""
+    obstacles = record.scenario.obstacles
+    centres = record.obstacle_xy[rows]                                     # (R, N, 2)
+    rec.send_columns("world/obstacles", indexes=times, columns=rr.Ellipses2D.columns(
+        centers=_display(centres.reshape(-1, 2))).partition(np.full(len(rows), len(obstacles))), strict=True)
+    moving = [i for i, o in enumerate(obstacles) if o.moving]
+    for i in moving:
+        if obstacles[i].assumed_radius != obstacles[i].radius:
+            rec.send_columns(f"world/obstacles/{obstacles[i].name}/assumed", indexes=times,
+                             columns=rr.Ellipses2D.columns(centers=_display(centres[:, i])), strict=True)
+    rec.log("world/obstacles/tracks", rr.LineStrips2D(
+        [_display(centres[:, i]) for i in moving], colors=[_faded(_colour(i)) for i in moving],
+        radii=rr.components.Radius.ui_points(1.0), labels=[obstacles[i].name for i in moving]),
+        static=True, strict=True)
 
 
 def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, params: Mapping[str, Any],
@@ -367,6 +394,12 @@ class LiveStream:
                 rr.Arrows2D(origins=p, vectors=ARROW_LENGTH_M * np.array([[np.cos(psi), -np.sin(psi)]])),
                 rr.Ellipses2D.from_fields(centers=np.repeat(p, 2, axis=0)))
         rec.log("world/path/flown", rr.Points2D(positions=p))
+        scenario = self._builder.scenario  # type: ignore[union-attr]
+        if scenario.moving_obstacles:
+            start = np.array([o.position for o in scenario.obstacles], dtype=float)
+            velocity = np.array([o.velocity for o in scenario.obstacles], dtype=float)
+            rec.log("world/obstacles", rr.Ellipses2D.from_fields(
+                centers=_display(positions_at(start, velocity, float(a["time"][k])))))
         rec.log("state/heading", rr.Scalars(np.degrees(psi)))
         rec.log("state/turn_rate", rr.Scalars(np.degrees(a["turn_rate"][k])))
         for i, o in enumerate(self._builder.scenario.obstacles):  # type: ignore[union-attr]
