@@ -4,7 +4,7 @@ Writes `<out>/report.md` and PNGs: the paper's Figs. 2-7 regenerated (as flown, 
 expansion-rate law on scenarios 1-3, Figs. 5-7 the angular-width law), each with (a) the path among the obstacles,
 the safety circle at closest approach and the minimum-distance labels, (b) heading and expansion rate against time;
 the paper-versus-measured table (tasks/paper_table.py); and campaign plots with 95 % Wilson intervals — success rate
-against obstacle density and against the disturbance level, per law — from a results table. Without --results it
+against obstacle density, against the disturbance level and per scenario family, per law — from a results table. Without --results it
 runs (or resumes) the default campaign into `<out>/campaign/`.
 """
 
@@ -165,6 +165,11 @@ def campaign_section(results: Path, out: Path) -> list[str]:
         png = plot_rates(series, out / "success_vs_level.png", "disturbance level", "all generators",
                          categorical=True)
         lines += [f"![success vs level]({png.name})", ""]
+    if len({r["generator"] for r in rows}) > 1:
+        series = rate_series(rows, "generator")
+        png = plot_rates(series, out / "success_vs_generator.png", "scenario family (generator label)",
+                         "all levels", categorical=True)
+        lines += [f"![success vs generator]({png.name})", ""]
     png = plot_clearance(rows, out / "clearance.png")
     lines += [f"![minimum clearance]({png.name})", "", render(summarize(rows), markdown=True), ""]
     return lines

@@ -16,7 +16,9 @@ def test_figure_and_campaign_plots(tmp_path: Path) -> None:
     spec = spec_from_dict({"name": "r", "laws": ["expansion_rate", "distance"], "seeds": 1,
                            "generators": [{"kind": "random_field", "params": {
                                "length_m": 120.0, "speed": 6.0, "half_width_m": 60.0, "clear_radius_m": 20.0,
-                               "radius_max_m": 10.0, "density_per_km2": [100.0, 400.0]}}],
+                               "radius_max_m": 10.0, "density_per_km2": [100.0, 400.0]}},
+                                          {"kind": "moving_cylinders", "params": {
+                                              "length_m": 120.0, "speed": 6.0, "clear_radius_m": 20.0}}],
                            "levels": {"nominal": {}, "weak": {"actuator": {"max_yaw_accel": 0.3}}}})
     configs = expand(spec)
     png = plot_figure(2, fly(configs[0]), "expansion_rate", tmp_path / "fig.png")
@@ -24,7 +26,7 @@ def test_figure_and_campaign_plots(tmp_path: Path) -> None:
     run_campaign(configs, tmp_path / "r.csv")
     lines = campaign_section(tmp_path / "r.csv", tmp_path)
     text = "\n".join(lines)
-    for name in ("success_vs_density.png", "success_vs_level.png", "clearance.png"):
+    for name in ("success_vs_density.png", "success_vs_level.png", "success_vs_generator.png", "clearance.png"):
         assert (tmp_path / name).read_bytes().startswith(PNG) and name in text
     assert "| field" not in text and "random_field nominal density_per_km2=100.0" in text
 
