@@ -41,7 +41,8 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
                                    "clear_radius_m": 20.0},
                   "head_on": {"offset_max_m": float(rng.uniform(0, 5))},
                   "gap": {"gap_m": float(rng.uniform(10, 80))},
-                  "goal_behind": {"standoff_m": float(rng.uniform(10, 40))}}[kind]
+                  "goal_behind": {"standoff_m": float(rng.uniform(10, 40))},
+                  "moving_cylinders": {"count": float(rng.integers(1, 4)), "clear_radius_m": 20.0}}[kind]
         values = {**course, **values}
     law = sorted(LAWS)[int(rng.integers(len(LAWS)))]
     config = {"generator": kind, "kind": kind, "gen": params_dict(make_params(kind, values)), "swept": [],

@@ -179,7 +179,7 @@ def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: 
     obstacles = []
     for i in range(int(p.count)):
         r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
-        for _ in range(10_000):  # rejection: a cylinder that starts on the start or the goal is redrawn
+        for _ in range(1_000):  # rejection: a cylinder that starts on the start or the goal is redrawn
             x = float(rng.uniform(p.at_min, p.at_max)) * p.length_m
             encounter = np.array([x, float(rng.uniform(-p.miss_max_m, p.miss_max_m))])
             speed = float(rng.uniform(p.speed_min_mps, p.speed_max_mps))

@@ -20,13 +20,13 @@ from uav_mj.errors import ValidationError
 from uav_mj.metrics import evaluate
 from uav_mj import recording
 from uav_mj.camera import CubemapCamera
-from uav_mj.recording import save_recording
+from uav_mj.recording import LiveStream, save_recording
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, scenario_from_dict
 from uav_mj.sensors import true_geometry
 from uav_mj.world import build, obstacle_geom_name
 
 from test_batch import assert_records_identical
-from test_recording import _read, _vec2
+from test_recording import _read, _settle, _vec2, viewer  # noqa: F401 - viewer is a fixture
 
 SPEED = 3.0   # m/s, the UAV's airspeed in the hand-made scenes below
 
@@ -240,6 +240,24 @@ def test_recording_moves_the_cylinders(tmp_path) -> None:
     track = np.array(strips[0].flatten().flatten().flatten().to_pylist()).reshape(-1, 2)
     np.testing.assert_allclose(track, want[:, 0], rtol=1e-6, atol=1e-4)
     assert "/world/obstacles/stander/assumed" not in data
+
+
+def test_live_stream_moves_the_cylinders(viewer) -> None:
+    url, out, proc = viewer
+    mover = Obstacle(position=(150.0, -100.0), radius=5.0, velocity=(0.0, 2.0), name="mover")
+    scenario = straight([mover], time_limit_s=20.0)
+    with LiveStream(scenario, connect=url, decimation=20) as live:
+        record = run_episode(make_environment(scenario), agent=lambda obs: 0.0, on_step=live)
+    _settle(out)
+    proc.send_signal(2)   # SIGINT: the receiver writes what it got
+    proc.wait(10)
+    batches = [b for b in _read(out)["/world/obstacles"] if "sim_time" in b.schema.names]
+    t = np.concatenate([b.column("sim_time").to_numpy().astype("int64") for b in batches]) / 1e9
+    centres = np.concatenate([_vec2([b], "Ellipses2D:centers") for b in batches])
+    assert len(t) == live.rows_logged
+    want = np.column_stack([np.full_like(t, 150.0), -(-100.0 + 2.0 * t)])   # display frame: y negated
+    np.testing.assert_allclose(centres, want, rtol=1e-6, atol=1e-3)
+    assert record.outcome == "timeout"
 
 
 # ------------------------------------------------------------------------------------------------- generator

@@ -23,7 +23,7 @@ class SensorReading:
     true_distance: np.ndarray    # (N,) m, centre to centre
     true_bearing: np.ndarray     # (N,) rad
     true_width: np.ndarray       # (N,) rad, 2 asin(r / d)
-    true_width_rate: np.ndarray  # (N,) rad/s, d/dt of true_width along the current velocity
+    true_width_rate: np.ndarray  # (N,) rad/s, d/dt of true_width along the current (relative) velocity
 
 
 Geometry = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]

@@ -41,7 +41,7 @@ class World:
     actuator_sideslip: int
     actuator_yaw: int
     obstacle_geoms: np.ndarray  # (N,) geom ids, scenario order
-    obstacle_xy: np.ndarray     # (N, 2) m
+    obstacle_xy: np.ndarray     # (N, 2) m, at t = 0 (moving ones: geometry.positions_at)
     obstacle_radius: np.ndarray  # (N,) m, true
     obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
     obstacle_names: tuple[str, ...]
