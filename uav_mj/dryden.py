@@ -111,24 +111,24 @@ class Dryden:
         p = self.params
         au, bu = self._au, self._bu
         # Noise is pre-multiplied in bulk; the recursion runs on Python floats (numpy scalars cost ~10x more).
-        nu = (bu * z[:, 0]).tolist()
         # Elementwise (not matmul): BLAS kernels vary with the array size, which would make blocks change bits.
-        nv = np.column_stack(_lower_times(self._v[1], z[:, 1], z[:, 2])).tolist()
-        nw = np.column_stack(_lower_times(self._w[1], z[:, 3], z[:, 4])).tolist()
+        nu = (bu * z[:, 0]).tolist()
+        nv1, nv2 = (x.tolist() for x in _lower_times(self._v[1], z[:, 1], z[:, 2]))
+        nw1, nw2 = (x.tolist() for x in _lower_times(self._w[1], z[:, 3], z[:, 4]))
         (v11, v12), (v21, v22) = self._v[0].tolist()
         (w11, w12), (w21, w22) = self._w[0].tolist()
         xu = float(self._xu)
         v1, v2 = (float(x) for x in self._xv)
         w1, w2 = (float(x) for x in self._xw)
-        states = [None] * n
-        for k in range(n):
-            states[k] = (xu, v1, v2, w1, w2)
-            xu = au * xu + nu[k]
-            v1, v2 = v11 * v1 + v12 * v2 + nv[k][0], v21 * v1 + v22 * v2 + nv[k][1]
-            w1, w2 = w11 * w1 + w12 * w2 + nw[k][0], w21 * w1 + w22 * w2 + nw[k][1]
-        xs = np.array(states)
-        out[:, 0] = p.sigma_u * xs[:, 0]
-        out[:, 1] = p.sigma_v * (xs[:, 1] * self._v[2][0] + xs[:, 2] * self._v[2][1])
-        out[:, 2] = p.sigma_w * (xs[:, 3] * self._w[2][0] + xs[:, 4] * self._w[2][1])
+        su, sv1, sv2, sw1, sw2 = [], [], [], [], []   # the state at each sample, component by component
+        for eu, ev1, ev2, ew1, ew2 in zip(nu, nv1, nv2, nw1, nw2):
+            su.append(xu), sv1.append(v1), sv2.append(v2), sw1.append(w1), sw2.append(w2)
+            xu = au * xu + eu
+            v1, v2 = v11 * v1 + v12 * v2 + ev1, v21 * v1 + v22 * v2 + ev2
+            w1, w2 = w11 * w1 + w12 * w2 + ew1, w21 * w1 + w22 * w2 + ew2
+        xs = np.array((su, sv1, sv2, sw1, sw2))
+        out[:, 0] = p.sigma_u * xs[0]
+        out[:, 1] = p.sigma_v * (xs[1] * self._v[2][0] + xs[2] * self._v[2][1])
+        out[:, 2] = p.sigma_w * (xs[3] * self._w[2][0] + xs[4] * self._w[2][1])
         self._xu, self._xv, self._xw = xu, np.array([v1, v2]), np.array([w1, w2])
         return out

@@ -26,6 +26,12 @@ def active(spec: SensorSpec) -> bool:
                 spec.latency_s, spec.dropout_prob))
 
 
+# Up to this many obstacles a frame's errors are applied on Python floats: numpy's per-call overhead (about ten
+# ufunc calls per frame on arrays of two or three numbers) costs more than the arithmetic. Beyond it the array path
+# runs. Both do the same IEEE operations in the same order, so they give the same bits (tests/test_sensor_errors.py).
+FLOAT_PATH_MAX_OBSTACLES = 8
+
+
 class SensorErrors:
     def __init__(self, spec: SensorSpec, n_obstacles: int, control_period_s: float) -> None:
         self._n = n_obstacles
@@ -34,6 +40,7 @@ class SensorErrors:
         self._width = (math.radians(spec.width_bias_deg), math.radians(spec.width_noise_deg))
         self._dropout = spec.dropout_prob
         self._queue: deque[SensorReading] = deque()
+        self._floats = n_obstacles <= FLOAT_PATH_MAX_OBSTACLES
 
     def reset(self, seed: int) -> None:
         self._queue.clear()
@@ -44,9 +51,21 @@ class SensorErrors:
             ("bearing_noise", "normal", b_std > 0.0, lambda z: b_bias + b_std * z),
             ("width_noise", "normal", w_std > 0.0, lambda z: w_bias + w_std * z),
             ("dropout", "uniform", p > 0.0, lambda u: u >= p)))
+        # Every stream gives one row per frame, so all refill together: one frame index for all.
+        self._blocks: tuple = (None, None, None)
+        self._i = self._rows = 0
+
+    def _refill(self) -> None:
+        blocks = tuple(None if d is None else d.block() for d in self._draws)
+        # The float path reads each frame's numbers as Python lists (the block converted once, not per frame).
+        self._blocks = tuple(None if b is None else b.tolist() for b in blocks) if self._floats else blocks
+        self._i, self._rows = 0, _Draws.BLOCK
 
     def apply(self, truth: SensorReading) -> SensorReading:
-        eb, ew, kept = (None if d is None else d.next() for d in self._draws)
+        if self._i == self._rows:
+            self._refill()
+        i = self._i
+        self._i = i + 1
         queue = self._queue
         queue.append(truth)
         if len(queue) <= self._lag:  # the first measurement is still in the pipeline
@@ -54,6 +73,15 @@ class SensorErrors:
             return SensorReading(zero.astype(bool), zero, zero, truth.true_distance, truth.true_bearing,
                                  truth.true_width, truth.true_width_rate)
         old = queue.popleft()
+        eb, ew, kept = self._blocks
+        visible, bearing, width = (self._errors_floats if self._floats else self._errors_arrays)(
+            old, None if eb is None else eb[i], None if ew is None else ew[i], None if kept is None else kept[i])
+        # Measurements from the past, truth of the present (metrics and the viewer compare the two).
+        return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
+                             truth.true_width_rate)
+
+    def _errors_arrays(self, old: SensorReading, eb: np.ndarray | None, ew: np.ndarray | None,
+                       kept: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         visible = old.visible if kept is None else old.visible & kept
         bearing, width = old.bearing, old.width
         b_bias, w_bias = self._bearing[0], self._width[0]
@@ -71,9 +99,43 @@ class SensorErrors:
             bearing = np.where(visible, bearing, 0.0)   # 0 where not visible, as the ideal camera reports
         if visible is not old.visible or width is not old.width:
             width = np.where(visible, width, 0.0)
-        # Measurements from the past, truth of the present (metrics and the viewer compare the two).
-        return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
-                             truth.true_width_rate)
+        return visible, bearing, width
+
+    def _errors_floats(self, old: SensorReading, eb: list[float] | None, ew: list[float] | None,
+                       kept: list[bool] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`_errors_arrays` element by element on Python floats: the same IEEE operations, the same results.
+
+        np.maximum(w, 0.0) and np.minimum(w, pi) give the constant on a tie and NaN for NaN; the array path wraps
+        (every element) only when max |bearing| >= pi, which a NaN hides (numpy's max is then NaN); the float
+        `wrap_angle` equals the array one element by element. An unchanged field stays the very same array.
+        """
+        b_bias, w_bias = self._bearing[0], self._width[0]
+        b_on, w_on, k_on = eb is not None or b_bias != 0.0, ew is not None or w_bias != 0.0, kept is not None
+        vis = old.visible.tolist()
+        bs = old.bearing.tolist() if b_on or k_on else None
+        ws = old.width.tolist() if w_on or k_on else None
+        pi = math.pi
+        wrap = nan = False
+        for j in range(self._n):
+            if k_on:
+                vis[j] = vis[j] and kept[j]
+            if b_on:
+                x = bs[j] = bs[j] + (b_bias if eb is None else eb[j])
+                if x != x:
+                    nan = True
+                elif x >= pi or x <= -pi:
+                    wrap = True
+            if w_on:
+                x = ws[j] + (w_bias if ew is None else ew[j])
+                x = x if x > 0.0 else (0.0 if x == x else x)     # np.maximum(x, 0.0)
+                ws[j] = x if x < pi else (pi if x == x else x)  # np.minimum(x, pi)
+        if wrap and not nan:  # rare: only near the +-pi seam
+            bs = [wrap_angle(x) for x in bs]
+        # 0 where not visible, as the ideal camera reports
+        bearing = old.bearing if bs is None else np.array([x if v else 0.0 for x, v in zip(bs, vis)])
+        width = old.width if ws is None else np.array([x if v else 0.0 for x, v in zip(ws, vis)])
+        visible = np.array(vis, dtype=bool) if k_on else old.visible
+        return visible, bearing, width
 
 
 class _Draws:
@@ -84,13 +146,8 @@ class _Draws:
     def __init__(self, rng: np.random.Generator, kind: str, n: int,
                  transform: Callable[[np.ndarray], np.ndarray]) -> None:
         self._rng, self._kind, self._n, self._transform = rng, kind, n, transform
-        self._block, self._i = np.zeros((0, n)), 0
 
-    def next(self) -> np.ndarray:
-        if self._i == len(self._block):
-            size = (self.BLOCK, self._n)
-            draws = self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size)
-            self._block = self._transform(draws)
-            self._i = 0
-        self._i += 1
-        return self._block[self._i - 1]
+    def block(self) -> np.ndarray:
+        """The next BLOCK frames' numbers, transformed: shape (BLOCK, n)."""
+        size = (self.BLOCK, self._n)
+        return self._transform(self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size))

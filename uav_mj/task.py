@@ -153,8 +153,8 @@ class UavTask(control.Task):
     def _apply_wind(self, physics, heading: float, position: np.ndarray) -> None:
         """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
         w = self.world
-        wx, wy = self._wind.velocity(self._k, self._k * self._period, position, heading)
         c, s = math.cos(heading), math.sin(heading)
+        wx, wy = self._wind.at(self._k, self._k * self._period, position, c, s)
         ctrl = physics.data.ctrl
         ctrl[w.actuator_airspeed] = self._airspeed + c * wx + s * wy
         ctrl[w.actuator_sideslip] = -s * wx + c * wy

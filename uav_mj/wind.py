@@ -42,45 +42,80 @@ def gust_velocity(gust: Gust, t: float) -> tuple[float, float]:
     return f * gust.amplitude[0], f * gust.amplitude[1]
 
 
+_SHAPES = {"one_minus_cos": 0, "step": 1, "ramp": 2}
+
+
 class WindField:
-    """Wind at control step k. `reset(seed)` restarts the turbulence record, so an episode replays exactly."""
+    """Wind at control step k. `reset(seed)` restarts the turbulence record, so an episode replays exactly.
+
+    `at` runs every control step on Python floats (numpy scalars cost several times more per operation); it does
+    exactly the operations of `gust_velocity` and of numpy's arithmetic, in the same order, so the bits are the same.
+    """
 
     def __init__(self, wind: Wind, airspeed: float, control_period_s: float) -> None:
         self.wind = wind
         self._mean = (float(wind.mean[0]), float(wind.mean[1]))
         self._shear = None if wind.shear_per_s is None else tuple(tuple(map(float, r)) for r in wind.shear_per_s)
+        self._gusts = tuple((g.start_s, g.duration_s, _SHAPES[g.shape], g.amplitude[0], g.amplitude[1])
+                            for g in wind.gusts)
         self._turbulence = turbulence_params(wind)
         self._ds = airspeed * control_period_s
         self._dryden: Dryden | None = None
         self._block = np.zeros((0, 3))
+        self._uv: list[list[float]] = []   # the block's (u, v) as Python floats
         self._k0 = 0
 
     def reset(self, seed: int) -> None:
         if self._turbulence is not None:
             self._dryden = Dryden(self._turbulence, self._ds, stream(seed, "turbulence"))
-            self._block, self._k0 = self._dryden.next_block(_BLOCK), 0
+            self._k0 = 0
+            self._set_block(self._dryden.next_block(_BLOCK))
+
+    def _set_block(self, block: np.ndarray) -> None:
+        self._block, self._uv = block, block[:, :2].tolist()
+
+    def _advance(self, k: int) -> None:
+        while k >= self._k0 + len(self._block):
+            self._k0 += len(self._block)
+            self._set_block(self._dryden.next_block(_BLOCK))
 
     def turbulence(self, k: int) -> np.ndarray:
         """(u, v, w) in m/s at step k (k only grows within an episode)."""
         if self._dryden is None:
             return np.zeros(3)
-        while k >= self._k0 + len(self._block):
-            self._k0 += len(self._block)
-            self._block = self._dryden.next_block(_BLOCK)
+        self._advance(k)
         return self._block[k - self._k0]
 
     def velocity(self, k: int, t: float, position: np.ndarray, heading: float) -> tuple[float, float]:
         """World-frame horizontal wind (m/s) at control step k, time t, at `position`, for a UAV heading `heading`."""
+        return self.at(k, t, position, math.cos(heading), math.sin(heading))
+
+    def at(self, k: int, t: float, position: np.ndarray, cos_heading: float,
+           sin_heading: float) -> tuple[float, float]:
+        """`velocity` given the heading's cosine and sine (the task needs them too)."""
         wx, wy = self._mean
         if self._shear is not None:
             (a, b), (c, d) = self._shear
-            x, y = float(position[0]), float(position[1])
+            x, y = position.tolist() if isinstance(position, np.ndarray) else (float(position[0]), float(position[1]))
             wx, wy = wx + a * x + b * y, wy + c * x + d * y
-        for gust in self.wind.gusts:
-            gx, gy = gust_velocity(gust, t)
-            wx, wy = wx + gx, wy + gy
+        for start, duration, shape, ax, ay in self._gusts:   # gust_velocity, inlined
+            x = (t - start) / duration
+            if x < 0.0:
+                wx, wy = wx + 0.0, wy + 0.0
+                continue
+            if shape == 0:
+                f = 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) if x <= 1.0 else 0.0
+            elif shape == 1:
+                f = 1.0 if x < 1.0 else 0.0
+            else:
+                f = min(x, 1.0)
+            wx, wy = wx + f * ax, wy + f * ay
         if self._dryden is not None:
-            u, v, _ = self.turbulence(k)
-            c, s = math.cos(heading), math.sin(heading)
+            i = k - self._k0
+            if i >= len(self._uv):
+                self._advance(k)
+                i = k - self._k0
+            u, v = self._uv[i]
+            c, s = cos_heading, sin_heading
             wx, wy = wx + c * u - s * v, wy + s * u + c * v
         return wx, wy
