@@ -9,6 +9,7 @@ Truth fields stay exact. The size-prior error is static and lives in the task (i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from typing import Callable
@@ -66,19 +67,21 @@ class SensorErrors:
             self._refill()
         i = self._i
         self._i = i + 1
-        queue = self._queue
-        queue.append(truth)
-        if len(queue) <= self._lag:  # the first measurement is still in the pipeline
-            zero = np.zeros(self._n)
-            return SensorReading(zero.astype(bool), zero, zero, truth.true_distance, truth.true_bearing,
-                                 truth.true_width, truth.true_width_rate)
-        old = queue.popleft()
+        if self._lag:
+            queue = self._queue
+            queue.append(truth)
+            if len(queue) <= self._lag:  # the first measurement is still in the pipeline
+                zero = np.zeros(self._n)
+                return SensorReading(zero.astype(bool), zero, zero, truth.true_distance, truth.true_bearing,
+                                     truth.true_width, truth.true_width_rate)
+            old = queue.popleft()
+        else:
+            old = truth
         eb, ew, kept = self._blocks
         visible, bearing, width = (self._errors_floats if self._floats else self._errors_arrays)(
             old, None if eb is None else eb[i], None if ew is None else ew[i], None if kept is None else kept[i])
         # Measurements from the past, truth of the present (metrics and the viewer compare the two).
-        return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
-                             truth.true_width_rate)
+        return _reading(visible, bearing, width, truth)
 
     def _errors_arrays(self, old: SensorReading, eb: np.ndarray | None, ew: np.ndarray | None,
                        kept: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -151,3 +154,25 @@ class _Draws:
         """The next BLOCK frames' numbers, transformed: shape (BLOCK, n)."""
         size = (self.BLOCK, self._n)
         return self._transform(self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size))
+
+
+def _reading_init(visible: np.ndarray, bearing: np.ndarray, width: np.ndarray, truth: SensorReading) -> SensorReading:
+    return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
+                         truth.true_width_rate)
+
+
+def _reading_dict(visible: np.ndarray, bearing: np.ndarray, width: np.ndarray, truth: SensorReading) -> SensorReading:
+    r = object.__new__(SensorReading)
+    r.__dict__.update(visible=visible, bearing=bearing, width=width, true_distance=truth.true_distance,
+                      true_bearing=truth.true_bearing, true_width=truth.true_width,
+                      true_width_rate=truth.true_width_rate)
+    return r
+
+
+# A frozen dataclass's __init__ sets each of the seven fields through object.__setattr__ (~1 us a frame); filling the
+# new instance's __dict__ makes the same object in about half the time. Only while SensorReading is a plain frozen
+# dataclass of exactly these fields (no slots, no __post_init__); else its constructor.
+_reading = (_reading_dict if not hasattr(SensorReading, "__slots__") and not hasattr(SensorReading, "__post_init__")
+            and [f.name for f in dataclasses.fields(SensorReading)] == [
+                "visible", "bearing", "width", "true_distance", "true_bearing", "true_width", "true_width_rate"]
+            else _reading_init)
