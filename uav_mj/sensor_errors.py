@@ -58,8 +58,9 @@ class SensorErrors:
 
     def _refill(self) -> None:
         blocks = tuple(None if d is None else d.block() for d in self._draws)
-        # The float path reads each frame's numbers as Python lists (the block converted once, not per frame).
-        self._blocks = tuple(None if b is None else b.tolist() for b in blocks) if self._floats else blocks
+        # The float path reads each frame's numbers from one flat Python list per stream (the block converted once,
+        # not per frame; flat, so the garbage collector tracks one object per block, not one per frame).
+        self._blocks = tuple(None if b is None else b.ravel().tolist() for b in blocks) if self._floats else blocks
         self._i, self._rows = 0, _Draws.BLOCK
 
     def apply(self, truth: SensorReading) -> SensorReading:
@@ -78,8 +79,12 @@ class SensorErrors:
         else:
             old = truth
         eb, ew, kept = self._blocks
-        visible, bearing, width = (self._errors_floats if self._floats else self._errors_arrays)(
-            old, None if eb is None else eb[i], None if ew is None else ew[i], None if kept is None else kept[i])
+        if self._floats:
+            visible, bearing, width = self._errors_floats(old, eb, ew, kept, i * self._n)
+        else:
+            visible, bearing, width = self._errors_arrays(old, None if eb is None else eb[i],
+                                                          None if ew is None else ew[i],
+                                                          None if kept is None else kept[i])
         # Measurements from the past, truth of the present (metrics and the viewer compare the two).
         return _reading(visible, bearing, width, truth)
 
@@ -105,8 +110,10 @@ class SensorErrors:
         return visible, bearing, width
 
     def _errors_floats(self, old: SensorReading, eb: list[float] | None, ew: list[float] | None,
-                       kept: list[bool] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       kept: list[bool] | None, at: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`_errors_arrays` element by element on Python floats: the same IEEE operations, the same results.
+
+        eb, ew, kept: the streams' flat blocks (or None), this frame's numbers from index `at` on.
 
         np.maximum(w, 0.0) and np.minimum(w, pi) give the constant on a tie and NaN for NaN; the array path wraps
         (every element) only when max |bearing| >= pi, which a NaN hides (numpy's max is then NaN); the float
@@ -121,15 +128,15 @@ class SensorErrors:
         wrap = nan = False
         for j in range(self._n):
             if k_on:
-                vis[j] = vis[j] and kept[j]
+                vis[j] = vis[j] and kept[at + j]
             if b_on:
-                x = bs[j] = bs[j] + (b_bias if eb is None else eb[j])
+                x = bs[j] = bs[j] + (b_bias if eb is None else eb[at + j])
                 if x != x:
                     nan = True
                 elif x >= pi or x <= -pi:
                     wrap = True
             if w_on:
-                x = ws[j] + (w_bias if ew is None else ew[j])
+                x = ws[j] + (w_bias if ew is None else ew[at + j])
                 x = x if x > 0.0 else (0.0 if x == x else x)     # np.maximum(x, 0.0)
                 ws[j] = x if x < pi else (pi if x == x else x)  # np.minimum(x, pi)
         if wrap and not nan:  # rare: only near the +-pi seam

@@ -62,7 +62,11 @@ class WindField:
         self._ds = airspeed * control_period_s
         self._dryden: Dryden | None = None
         self._block = np.zeros((0, 3))
-        self._uv: list[list[float]] = []   # the block's (u, v) as Python floats
+        # The block's u and v as two flat lists of Python floats: two objects for the garbage collector to track,
+        # not one per sample (a list per row would be ~1000 long-lived objects per block, which costs full
+        # collections of the whole heap).
+        self._u: list[float] = []
+        self._v: list[float] = []
         self._k0 = 0
 
     def reset(self, seed: int) -> None:
@@ -72,7 +76,7 @@ class WindField:
             self._set_block(self._dryden.next_block(_BLOCK))
 
     def _set_block(self, block: np.ndarray) -> None:
-        self._block, self._uv = block, block[:, :2].tolist()
+        self._block, self._u, self._v = block, block[:, 0].tolist(), block[:, 1].tolist()
 
     def _advance(self, k: int) -> None:
         while k >= self._k0 + len(self._block):
@@ -112,10 +116,10 @@ class WindField:
             wx, wy = wx + f * ax, wy + f * ay
         if self._dryden is not None:
             i = k - self._k0
-            if i >= len(self._uv):
+            if i >= len(self._u):
                 self._advance(k)
                 i = k - self._k0
-            u, v = self._uv[i]
+            u, v = self._u[i], self._v[i]
             c, s = cos_heading, sin_heading
             wx, wy = wx + c * u - s * v, wy + s * u + c * v
         return wx, wy
