@@ -3,7 +3,8 @@
 Registered with `python -m bench` (imported by bench/__main__.py); alone: `python -m bench.disturbance_overhead
 [--quick] [--repeats N]`. Flies the bench's episode (two_obstacles, expansion_rate) clean and with every disturbance
 on at once (mean wind, a gust, Dryden turbulence, shear, yaw lag, delay and turn limit, sensor noise, bias, latency
-and dropout), alternating, best of N, and reports disturbed / clean - 1 of the CPU time per control step.
+and dropout), alternating (every other round in reverse order), best of N (at least MIN_REPEATS), and reports
+disturbed / clean - 1 of the CPU time per control step.
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ def overhead(quick: bool = False, repeats: int = 5) -> tuple[float, str]:
     best = {name: float("inf") for name in envs}
     best_wall = dict(best)
     rows = {}
-    for _ in range(repeats):  # alternate, so machine load drifts hit both alike
-        for name, env in envs.items():
+    order = list(envs.items())
+    for r in range(repeats):  # alternate, so machine load drifts hit both alike; every other round reversed
+        for name, env in (order if r % 2 == 0 else order[::-1]):  # (a, b, c, c, b, a): no timing always follows one
             cpu, wall = time.process_time(), time.perf_counter()
             rows[name] = len(run_episode(env).time)
             best[name] = min(best[name], time.process_time() - cpu)
@@ -67,9 +69,13 @@ def overhead(quick: bool = False, repeats: int = 5) -> tuple[float, str]:
                    f"(per-physics-step clamp): {per['binding'] / per['clean'] - 1.0:+.0%}")
 
 
+MIN_REPEATS = 5   # at least this many rounds, also under --quick (3): on a shared 2-core machine the best of 3
+                  # rounds of ~1 s episodes still moved the ratio by +-0.1 from run to run
+
+
 @measure("P4", TARGET)
 def disturbance_overhead(b: Bench) -> tuple[float, str]:
-    return overhead(quick=b.quick, repeats=b.repeats)
+    return overhead(quick=b.quick, repeats=max(b.repeats, MIN_REPEATS))
 
 
 def main(argv: list[str] | None = None) -> int:

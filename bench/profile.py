@@ -1,4 +1,5 @@
-"""`python -m bench.profile [--quick] [--episodes N]`: where the time goes per control step, on both paths.
+"""`python -m bench.profile [--quick] [--episodes N] [--disturbed]`: where the time goes per control step, on both
+paths; `--disturbed`: the single path of P4's all-disturbances episode (bench/disturbance_overhead.py) instead.
 
 Each path runs once unprofiled (its wall time per control step) and once under cProfile; the profile's cumulative
 times of the pipeline's parts, as fractions of the profiled total, are scaled to the unprofiled time per control
@@ -34,6 +35,11 @@ SINGLE_PARTS = [
     ("record rows (RecordBuilder)", [("record.py", "add_state"), ("record.py", "add_command")]),
 ]
 SINGLE_TOTAL = ("episode.py", "run_episode")
+DISTURBED_PARTS = [
+    ("sensor errors (sensor_errors.py)", [("sensor_errors.py", "apply")]),
+    ("wind + turbulence (task._apply_wind, wind.py, dryden.py)", [("task.py", "_apply_wind")]),
+    ("turn-limit check (UavPhysics.step, world.py)", [("world.py", "step")]),
+]
 
 BATCH_PARTS = [
     ("physics: mujoco.batch step (C)", [("~", "<built-in method mujoco._batch.step>")]),
@@ -60,6 +66,9 @@ def _report(title: str, per_step_us: float, stats: pstats.Stats, parts, total_ke
     # Nested parts: the dm_control wrapper contains the physics; the batch's _sense contains sensor and estimator.
     if "dm_control Physics.step wrapper + warning check" in shares:
         shares["dm_control Physics.step wrapper + warning check"] -= shares["physics: mj_step x substeps (C)"]
+    if "turn-limit check (UavPhysics.step, world.py)" in shares:   # it contains the wrapper and the physics
+        shares["turn-limit check (UavPhysics.step, world.py)"] -= (
+            shares["dm_control Physics.step wrapper + warning check"] + shares["physics: mj_step x substeps (C)"])
     if "observation + state record rows" in shares:
         shares["observation + state record rows"] -= (shares["sensor: geometric camera"]
                                                        + shares["estimator: finite difference"])
@@ -72,10 +81,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.profile", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="the --quick episode of python -m bench")
     parser.add_argument("--episodes", type=int, default=None, help="batch size (default: as P3)")
+    parser.add_argument("--disturbed", action="store_true",
+                        help="P4's episode with every disturbance on (single path only: the batch has none)")
     args = parser.parse_args(argv)
     b = Bench(quick=args.quick, repeats=1)
     n = args.episodes or (QUICK_BATCH_EPISODES if args.quick else BATCH_EPISODES)
-    env = b.env
+    if args.disturbed:
+        from bench.disturbance_overhead import disturbed
+        from uav_mj.env import make_environment
+
+        env = make_environment(disturbed(b.scenario), b.law.policy(b.law.Params()))
+    else:
+        env = b.env
     record = run_episode(env)                                   # warm-up
     steps = len(record.time) - 1
     start = time.perf_counter()
@@ -83,7 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     single_us = (time.perf_counter() - start) / steps * 1e6
     profile = cProfile.Profile()
     profile.runcall(run_episode, env)
-    _report("single path, run_episode", single_us, pstats.Stats(profile), SINGLE_PARTS, SINGLE_TOTAL)
+    _report("single path, run_episode" + (" (all disturbances)" if args.disturbed else ""), single_us,
+            pstats.Stats(profile), SINGLE_PARTS + (DISTURBED_PARTS if args.disturbed else []), SINGLE_TOTAL)
+    if args.disturbed:
+        return 0
 
     scenarios, policy = [b.scenario] * n, (b.law, b.law.Params())
     start = time.perf_counter()
