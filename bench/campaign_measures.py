@@ -1,26 +1,31 @@
 """Campaign throughput measures: C1 (2 local workers vs 1) and C2 (Ray vs the local pool, both 2 workers).
 
-All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode). The three
-timings are interleaved round by round and the best of each is kept (bench.timing's rule), so a change in machine
-load hits all alike. Both the local pool and Ray are timed warm (started, each
-worker having flown an episode); their start-up, once per campaign, is reported in the explanation. On a 2-core machine
-shared with other work every parallel ratio drops with the load.
+All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode) through the
+backends' own code (`run_local`, `run_ray`), one episode per task (the campaign CLI's default chunk): with ~0.1 s
+episodes a chunk of 4 left one worker idle for up to a chunk at the end (30 episodes are 8 chunks of ~0.5 s), which
+measured the tail, not the throughput. Both the local pool and Ray are timed warm (started, each worker having
+flown an episode); their start-up, once per campaign, is reported in the explanation.
+
+C1 is timed before Ray starts: Ray's daemons (GCS, raylet, agents) would otherwise share the 2 CPUs with the pool's
+two workers but not with the single in-process worker. C2 is then timed with Ray up, pool and Ray side by side. In
+each phase the timings are interleaved round by round and the best of each is kept (bench.timing's rule), so a
+change in machine load hits both alike. On a 2-core machine shared with other work every parallel ratio drops with
+the load.
 """
 
 from __future__ import annotations
 
 import gc
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from functools import lru_cache
 
 from bench.measures import Bench, measure
-from tasks.backends import _chunks, run_local, run_ray
-from tasks.campaign_episode import run_configs
+from tasks.backends import local_pool, run_local, run_ray
 from tasks.campaign_spec import expand, spec_from_dict
 
-ROUNDS = 3
+ROUNDS = 3          # interleaved rounds per phase (full run)
+QUICK_ROUNDS = 2    # --quick: half the episodes, still a best of two
+CHUNK = 1           # episodes per task, as the campaign CLI's default
 
 
 def _configs(quick: bool) -> list[dict]:
@@ -38,35 +43,36 @@ def _time(results) -> float:
 @lru_cache(maxsize=2)
 def _timings(quick: bool) -> dict[str, float]:
     configs = _configs(quick)
-    best = {"one": float("inf"), "two": float("inf"), "ray": float("inf"), "ray_init": float("nan"),
-            "n": len(configs)}
-    try:
-        import ray
-    except ImportError:
-        ray = None
-    if ray is not None:
-        start = time.perf_counter()
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-        best["ray_init"] = time.perf_counter() - start
-        _time(lambda: run_ray(configs[:8], 2, "none", "logs", None, chunk=1))   # start and warm both workers
+    rounds = QUICK_ROUNDS if quick else ROUNDS
+    best = {"one": float("inf"), "two": float("inf"), "two_ray_up": float("inf"), "ray": float("inf"),
+            "ray_init": float("nan"), "n": len(configs), "rounds": rounds}
     start = time.perf_counter()
-    pool = ProcessPoolExecutor(max_workers=2, mp_context=multiprocessing.get_context("forkserver"))
-    list(pool.map(run_configs, [[c] for c in configs[:8]]))   # start and warm both workers, as for Ray
+    pool = local_pool(2)
+    _time(lambda: run_local(configs[:8], 2, "none", "logs", chunk=1, pool=pool))   # start and warm both workers
     best["pool_init"] = time.perf_counter() - start
-
-    def warm_pool():  # run_local's loop on the warm pool
-        for part in pool.map(run_configs, _chunks(configs, 4)):
-            yield from part
-
+    ray = None
     try:
-        for _ in range(1 if quick else ROUNDS):
-            best["one"] = min(best["one"], _time(lambda: run_local(configs, 1, "none", "logs", chunk=4)))
-            best["two"] = min(best["two"], _time(warm_pool))
-            if ray is not None:
-                best["ray"] = min(best["ray"], _time(lambda: run_ray(configs, 2, "none", "logs", None, chunk=4)))
+        for _ in range(rounds):   # C1, Ray not running
+            best["one"] = min(best["one"], _time(lambda: run_local(configs, 1, "none", "logs", chunk=CHUNK)))
+            best["two"] = min(best["two"], _time(lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK,
+                                                                   pool=pool)))
+        try:
+            import ray
+        except ImportError:
+            ray = None
+        if ray is not None:   # C2, Ray up
+            start = time.perf_counter()
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+            best["ray_init"] = time.perf_counter() - start
+            _time(lambda: run_ray(configs[:8], 2, "none", "logs", None, chunk=1))   # start and warm both workers
+            for _ in range(rounds):
+                best["two_ray_up"] = min(best["two_ray_up"], _time(
+                    lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK, pool=pool)))
+                best["ray"] = min(best["ray"], _time(lambda: run_ray(configs, 2, "none", "logs", None,
+                                                                     chunk=CHUNK)))
     finally:
         pool.shutdown()
-        if ray is not None:
+        if ray is not None and ray.is_initialized():
             ray.shutdown()
     return best
 
@@ -74,9 +80,10 @@ def _timings(quick: bool) -> dict[str, float]:
 @measure("C1", ">=1.8")
 def two_workers_speedup(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
-    return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 worker (in process) {t['one']:.1f} s, "
-                                 f"2 forkserver workers {t['two']:.1f} s (warm pool, chunks of 4; start-up and warm-up "
-                                 f"{t['pool_init']:.1f} s, once per campaign; best of interleaved rounds)")
+    return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 worker (in process) {t['one']:.2f} s, "
+                                 f"2 forkserver workers {t['two']:.2f} s (run_local on the warm pool, {CHUNK} "
+                                 f"episode per task; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
+                                 f"best of {t['rounds']} interleaved rounds, Ray not running)")
 
 
 @measure("C2", ">=0.9")
@@ -84,5 +91,7 @@ def ray_versus_pool(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
     if t["ray"] == float("inf"):
         return float("nan"), "ray is not installed (pip install -e '.[ray]')"
-    return t["two"] / t["ray"], (f"{t['n']} episodes on 2 CPUs: local pool {t['two']:.1f} s, Ray {t['ray']:.1f} s "
-                                 f"(local instance, warm workers; ray.init took {t['ray_init']:.1f} s; both warm)")
+    return t["two_ray_up"] / t["ray"], (f"{t['n']} episodes on 2 CPUs: local pool {t['two_ray_up']:.2f} s, Ray "
+                                        f"{t['ray']:.2f} s (local instance, both warm, {CHUNK} episode per task, "
+                                        f"best of {t['rounds']} interleaved rounds with Ray up; ray.init took "
+                                        f"{t['ray_init']:.1f} s)")

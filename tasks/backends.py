@@ -5,7 +5,7 @@ as they complete (any order); the caller appends them to the table. All go throu
 from __future__ import annotations
 
 import multiprocessing
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, Iterator
 
 from tasks.campaign_episode import run_configs
@@ -18,21 +18,32 @@ def _chunks(configs: list[dict[str, Any]], size: int) -> list[list[dict[str, Any
     return [configs[i:i + size] for i in range(0, len(configs), size)]
 
 
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    """The local backend's worker pool. forkserver: workers start from a clean interpreter, never a fork of a
+    process holding MuJoCo/GL state."""
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+
+
 def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str,
-              chunk: int = 1, engine: str = "episode") -> Iterator[dict[str, Any]]:
-    if workers == 1:
+              chunk: int = 1, engine: str = "episode", pool: ProcessPoolExecutor | None = None
+              ) -> Iterator[dict[str, Any]]:
+    """`pool`: an already started `local_pool` to run on (kept open; the benchmarks time it warm), else one of
+    `workers` processes is started and shut down here."""
+    if workers == 1 and pool is None:
         for part in _chunks(configs, chunk):
             yield from run_configs(part, record, record_dir, engine)
         return
-    # forkserver: workers start from a clean interpreter, never a fork of a process holding MuJoCo/GL state.
-    ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_configs, part, record, record_dir, engine)
-                   for part in _chunks(configs, chunk)}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield from future.result()
+    own = pool is None
+    pool = local_pool(workers) if own else pool
+    try:
+        # as_completed: each result is handed on as it finishes, in one pass over the futures (waiting on the whole
+        # pending set per result re-registers a waiter on every future each time: quadratic in the chunk count).
+        futures = [pool.submit(run_configs, part, record, record_dir, engine) for part in _chunks(configs, chunk)]
+        for future in as_completed(futures):
+            yield from future.result()
+    finally:
+        if own:
+            pool.shutdown(cancel_futures=True)
 
 
 def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str, address: str | None,
