@@ -3,14 +3,16 @@
 All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode) through the
 backends' own code (`run_local`, `run_ray`), one episode per task (the campaign CLI's default chunk): with ~0.1 s
 episodes a chunk of 4 left one worker idle for up to a chunk at the end (30 episodes are 8 chunks of ~0.5 s), which
-measured the tail, not the throughput. Both the local pool and Ray are timed warm (started, each worker having
-flown an episode); their start-up, once per campaign, is reported in the explanation.
+measured the tail, not the throughput. C1's one worker is a warm pool of one, as its two are a warm pool of two
+(same code path and IPC; the bench process itself, after the other measures, flew episodes slower than a fresh
+worker, which had put C1 above 2). Pools and Ray are timed warm (started, each worker having flown an episode);
+their start-up, once per campaign, is reported in the explanation.
 
-C1 is timed before Ray starts: Ray's daemons (GCS, raylet, agents) would otherwise share the 2 CPUs with the pool's
-two workers but not with the single in-process worker. C2 is then timed with Ray up, pool and Ray side by side. In
-each phase the timings are interleaved round by round and the best of each is kept (bench.timing's rule), so a
-change in machine load hits both alike. On a 2-core machine shared with other work every parallel ratio drops with
-the load.
+C1 is timed before Ray starts: Ray's daemons (GCS, raylet, agents) would otherwise take CPU from the two workers
+but not from the one (it leaves a core free). C2 is then timed with Ray up, pool and Ray side by side. In each
+phase the timings are interleaved round by round and the best of each is kept (bench.timing's rule), so a change
+in machine load hits both alike. On a 2-core machine shared with other work every parallel ratio drops with the
+load, and with --quick's ~3 s timings C1 still moves by about +-0.3 from run to run.
 """
 
 from __future__ import annotations
@@ -50,10 +52,16 @@ def _timings(quick: bool) -> dict[str, float]:
     pool = local_pool(2)
     _time(lambda: run_local(configs[:8], 2, "none", "logs", chunk=1, pool=pool))   # start and warm both workers
     best["pool_init"] = time.perf_counter() - start
+    # One worker is a warm pool of one: the same code path and IPC as two. (The bench process itself is no fair
+    # single worker: after the other measures its heap and garbage collector make episodes slower than a fresh
+    # worker's, which had C1 above 2.)
+    pool1 = local_pool(1)
+    _time(lambda: run_local(configs[:4], 1, "none", "logs", chunk=1, pool=pool1))
     ray = None
     try:
         for _ in range(rounds):   # C1, Ray not running
-            best["one"] = min(best["one"], _time(lambda: run_local(configs, 1, "none", "logs", chunk=CHUNK)))
+            best["one"] = min(best["one"], _time(lambda: run_local(configs, 1, "none", "logs", chunk=CHUNK,
+                                                                   pool=pool1)))
             best["two"] = min(best["two"], _time(lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK,
                                                                    pool=pool)))
         try:
@@ -72,6 +80,7 @@ def _timings(quick: bool) -> dict[str, float]:
                                                                      chunk=CHUNK)))
     finally:
         pool.shutdown()
+        pool1.shutdown()
         if ray is not None and ray.is_initialized():
             ray.shutdown()
     return best
@@ -80,8 +89,8 @@ def _timings(quick: bool) -> dict[str, float]:
 @measure("C1", ">=1.8")
 def two_workers_speedup(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
-    return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 worker (in process) {t['one']:.2f} s, "
-                                 f"2 forkserver workers {t['two']:.2f} s (run_local on the warm pool, {CHUNK} "
+    return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 forkserver worker {t['one']:.2f} s, "
+                                 f"2 forkserver workers {t['two']:.2f} s (run_local on warm pools, {CHUNK} "
                                  f"episode per task; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
                                  f"best of {t['rounds']} interleaved rounds, Ray not running)")
 
