@@ -62,9 +62,8 @@ class WindField:
         self._ds = airspeed * control_period_s
         self._dryden: Dryden | None = None
         self._block = np.zeros((0, 3))
-        # The block's u and v as two flat lists of Python floats: two objects for the garbage collector to track,
-        # not one per sample (a list per row would be ~1000 long-lived objects per block, which costs full
-        # collections of the whole heap).
+        # The block's u and v as two flat lists of Python floats: two objects for the garbage collector to track
+        # per block, not a list per sample.
         self._u: list[float] = []
         self._v: list[float] = []
         self._k0 = 0
