@@ -3,7 +3,6 @@ same bits on the same inputs, edge cases included: the +-pi seam, widths clipped
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 
@@ -66,17 +65,3 @@ def test_float_and_array_paths_are_bit_identical(spec_index, n):
 def test_the_path_follows_the_obstacle_count():
     assert SensorErrors(SPECS[0], FLOAT_PATH_MAX_OBSTACLES, 0.05)._floats
     assert not SensorErrors(SPECS[0], FLOAT_PATH_MAX_OBSTACLES + 1, 0.05)._floats
-
-
-def test_the_reading_built_for_each_frame_equals_the_constructors():
-    from uav_mj.sensor_errors import _reading, _reading_init
-
-    a, v = np.arange(2.0), np.array([True, False])
-    truth = SensorReading(v, a, a, a + 1, a + 2, a + 3, a + 4)
-    made, reference = _reading(~v, a * 2, a * 3, truth), _reading_init(~v, a * 2, a * 3, truth)
-    assert all(getattr(made, f) is getattr(reference, f) for f in ("true_distance", "true_bearing", "true_width",
-                                                                   "true_width_rate"))
-    assert all(np.array_equal(getattr(made, f), getattr(reference, f)) for f in ("visible", "bearing", "width"))
-    assert type(made) is SensorReading and vars(made).keys() == vars(reference).keys()
-    with pytest.raises(dataclasses.FrozenInstanceError):   # still frozen
-        made.width = a

@@ -9,7 +9,6 @@ Truth fields stay exact. The size-prior error is static and lives in the task (i
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import deque
 from typing import Callable
@@ -86,7 +85,8 @@ class SensorErrors:
                                                           None if ew is None else ew[i],
                                                           None if kept is None else kept[i])
         # Measurements from the past, truth of the present (metrics and the viewer compare the two).
-        return _reading(visible, bearing, width, truth)
+        return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
+                             truth.true_width_rate)
 
     def _errors_arrays(self, old: SensorReading, eb: np.ndarray | None, ew: np.ndarray | None,
                        kept: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,25 +161,3 @@ class _Draws:
         """The next BLOCK frames' numbers, transformed: shape (BLOCK, n)."""
         size = (self.BLOCK, self._n)
         return self._transform(self._rng.standard_normal(size) if self._kind == "normal" else self._rng.random(size))
-
-
-def _reading_init(visible: np.ndarray, bearing: np.ndarray, width: np.ndarray, truth: SensorReading) -> SensorReading:
-    return SensorReading(visible, bearing, width, truth.true_distance, truth.true_bearing, truth.true_width,
-                         truth.true_width_rate)
-
-
-def _reading_dict(visible: np.ndarray, bearing: np.ndarray, width: np.ndarray, truth: SensorReading) -> SensorReading:
-    r = object.__new__(SensorReading)
-    r.__dict__.update(visible=visible, bearing=bearing, width=width, true_distance=truth.true_distance,
-                      true_bearing=truth.true_bearing, true_width=truth.true_width,
-                      true_width_rate=truth.true_width_rate)
-    return r
-
-
-# A frozen dataclass's __init__ sets each of the seven fields through object.__setattr__ (~1 us a frame); filling the
-# new instance's __dict__ makes the same object in about half the time. Only while SensorReading is a plain frozen
-# dataclass of exactly these fields (no slots, no __post_init__); else its constructor.
-_reading = (_reading_dict if not hasattr(SensorReading, "__slots__") and not hasattr(SensorReading, "__post_init__")
-            and [f.name for f in dataclasses.fields(SensorReading)] == [
-                "visible", "bearing", "width", "true_distance", "true_bearing", "true_width", "true_width_rate"]
-            else _reading_init)

@@ -6,16 +6,19 @@ for logging and metrics and never reach a controller.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from uav_mj.geometry import wrap_angle
 
 
-@dataclass(frozen=True)
-class SensorReading:
-    """One frame, one entry per scenario obstacle (not per slot); a batch of frames has leading dims (..., N)."""
+class SensorReading(NamedTuple):
+    """One frame, one entry per scenario obstacle (not per slot); a batch of frames has leading dims (..., N).
+
+    Immutable; a NamedTuple rather than a frozen dataclass because one or two are made every control step and a
+    tuple is several times cheaper to build.
+    """
 
     visible: np.ndarray          # (N,) bool
     bearing: np.ndarray          # (N,) rad, world frame: the measured bearing (0 where not visible)

@@ -42,22 +42,16 @@ def gust_velocity(gust: Gust, t: float) -> tuple[float, float]:
     return f * gust.amplitude[0], f * gust.amplitude[1]
 
 
-_SHAPES = {"one_minus_cos": 0, "step": 1, "ramp": 2}
-
-
 class WindField:
     """Wind at control step k. `reset(seed)` restarts the turbulence record, so an episode replays exactly.
 
-    `at` runs every control step on Python floats (numpy scalars cost several times more per operation); it does
-    exactly the operations of `gust_velocity` and of numpy's arithmetic, in the same order, so the bits are the same.
+    `at` runs every control step on Python floats (numpy scalars cost several times more per operation).
     """
 
     def __init__(self, wind: Wind, airspeed: float, control_period_s: float) -> None:
         self.wind = wind
         self._mean = (float(wind.mean[0]), float(wind.mean[1]))
         self._shear = None if wind.shear_per_s is None else tuple(tuple(map(float, r)) for r in wind.shear_per_s)
-        self._gusts = tuple((g.start_s, g.duration_s, _SHAPES[g.shape], g.amplitude[0], g.amplitude[1])
-                            for g in wind.gusts)
         self._turbulence = turbulence_params(wind)
         self._ds = airspeed * control_period_s
         self._dryden: Dryden | None = None
@@ -101,18 +95,9 @@ class WindField:
             (a, b), (c, d) = self._shear
             x, y = position.tolist() if isinstance(position, np.ndarray) else (float(position[0]), float(position[1]))
             wx, wy = wx + a * x + b * y, wy + c * x + d * y
-        for start, duration, shape, ax, ay in self._gusts:   # gust_velocity, inlined
-            x = (t - start) / duration
-            if x < 0.0:
-                wx, wy = wx + 0.0, wy + 0.0
-                continue
-            if shape == 0:
-                f = 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) if x <= 1.0 else 0.0
-            elif shape == 1:
-                f = 1.0 if x < 1.0 else 0.0
-            else:
-                f = min(x, 1.0)
-            wx, wy = wx + f * ax, wy + f * ay
+        for gust in self.wind.gusts:
+            gx, gy = gust_velocity(gust, t)
+            wx, wy = wx + gx, wy + gy
         if self._dryden is not None:
             i = k - self._k0
             if i >= len(self._u):

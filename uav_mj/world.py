@@ -58,25 +58,27 @@ class World:
         physics = UavPhysics.from_model(DmMjModel(self.model))
         if self.max_turn_rate is not None:
             physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate,
-                                  float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]))
+                                  float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]) * self.model.opt.timestep)
         return physics
 
 
 class UavPhysics(dm_mujoco.Physics):
-    turn_limit: tuple[int, float, float] | None = None  # (yaw dof, max |psi_dot| rad/s, max |psi_ddot| rad/s^2)
+    # (yaw dof, max |psi_dot| in rad/s, max |psi_ddot| x timestep: the most psi_dot can change in one physics step)
+    turn_limit: tuple[int, float, float] | None = None
 
     def step(self, nstep: int = 1) -> None:
         if self.turn_limit is None:
             super().step(nstep)
             return
-        dof, limit, max_accel = self.turn_limit
-        m, d = self.model.ptr, self.data.ptr
-        if abs(d.qvel[dof]) + max_accel * m.opt.timestep * nstep <= limit:
+        dof, limit, max_change = self.turn_limit
+        d = self.data.ptr
+        if abs(d.qvel[dof]) + max_change * nstep <= limit:
             super().step(nstep)  # cannot reach the limit in these steps: no per-step check needed
             return
         # The bank angle saturates: the turn rate cannot exceed its limit at any physics step (not only at control
         # steps). The clamp sits between MuJoCo's two half-steps, so the next step's velocity-dependent quantities
         # (mj_step1) are computed from the clamped rate, as after any other step.
+        m = self.model.ptr
         with self.check_invalid_state():
             for _ in range(nstep):
                 if self.legacy_step:   # dm_control's convention: mj_step1 has already run for this state
