@@ -1,9 +1,10 @@
 """Campaign throughput measures: C1 (2 local workers vs 1) and C2 (Ray vs the local pool, both 2 workers).
 
 All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode) through the
-backends' own code (`run_local`, `run_ray`), one episode per task (the campaign CLI's default chunk): with ~0.1 s
-episodes a chunk of 4 left one worker idle for up to a chunk at the end (30 episodes are 8 chunks of ~0.5 s), which
-measured the tail, not the throughput. C1's one worker is a warm pool of one, as its two are a warm pool of two
+backends' own code (`run_local`, `run_ray`) with the campaign CLI's default, guided tasks (`backends._chunks`: big
+tasks first, single episodes at the end). Fixed chunks of 4 had left one worker idle for up to a chunk at the end
+(30 ~0.1 s episodes are 8 chunks of ~0.5 s), which measured the tail; single-episode tasks paid Ray's ~10-15 ms
+per-task cost 30 times. C1's one worker is a warm pool of one, as its two are a warm pool of two
 (same code path and IPC; the bench process itself, after the other measures, flew episodes slower than a fresh
 worker, which had put C1 above 2). Pools and Ray are timed warm (started, each worker having flown an episode);
 their start-up, once per campaign, is reported in the explanation.
@@ -27,7 +28,7 @@ from tasks.campaign_spec import expand, spec_from_dict
 
 ROUNDS = 3          # interleaved rounds per phase (full run)
 QUICK_ROUNDS = 2    # --quick: half the episodes, still a best of two
-CHUNK = 1           # episodes per task, as the campaign CLI's default
+CHUNK = None        # episodes per task: guided, the campaign CLI's default (tasks.backends._chunks)
 
 
 def _configs(quick: bool) -> list[dict]:
@@ -90,8 +91,8 @@ def _timings(quick: bool) -> dict[str, float]:
 def two_workers_speedup(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
     return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 forkserver worker {t['one']:.2f} s, "
-                                 f"2 forkserver workers {t['two']:.2f} s (run_local on warm pools, {CHUNK} "
-                                 f"episode per task; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
+                                 f"2 forkserver workers {t['two']:.2f} s (run_local on warm pools, guided "
+                                 f"tasks; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
                                  f"best of {t['rounds']} interleaved rounds, Ray not running)")
 
 
@@ -101,6 +102,6 @@ def ray_versus_pool(b: Bench) -> tuple[float, str]:
     if t["ray"] == float("inf"):
         return float("nan"), "ray is not installed (pip install -e '.[ray]')"
     return t["two_ray_up"] / t["ray"], (f"{t['n']} episodes on 2 CPUs: local pool {t['two_ray_up']:.2f} s, Ray "
-                                        f"{t['ray']:.2f} s (local instance, both warm, {CHUNK} episode per task, "
+                                        f"{t['ray']:.2f} s (local instance, both warm, guided tasks, "
                                         f"best of {t['rounds']} interleaved rounds with Ray up; ray.init took "
                                         f"{t['ray_init']:.1f} s)")

@@ -14,8 +14,18 @@ from uav_mj.errors import InputError
 BACKENDS = ("local", "ray")
 
 
-def _chunks(configs: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
-    return [configs[i:i + size] for i in range(0, len(configs), size)]
+def _chunks(configs: list[dict[str, Any]], size: int | None, workers: int) -> list[list[dict[str, Any]]]:
+    """Tasks of `size` episodes each; `size` None: guided, each task a 1/(2 x workers) share of what is left (at least
+    one episode), so the per-task cost is paid ~2 x workers x log(n) times and the last tasks are single episodes
+    (no worker idles long at the end)."""
+    if size is not None:
+        return [configs[i:i + size] for i in range(0, len(configs), size)]
+    parts, i = [], 0
+    while i < len(configs):
+        n = max(1, (len(configs) - i) // (2 * workers))
+        parts.append(configs[i:i + n])
+        i += n
+    return parts
 
 
 def local_pool(workers: int) -> ProcessPoolExecutor:
@@ -25,12 +35,12 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str,
-              chunk: int = 1, engine: str = "episode", pool: ProcessPoolExecutor | None = None
+              chunk: int | None = None, engine: str = "episode", pool: ProcessPoolExecutor | None = None
               ) -> Iterator[dict[str, Any]]:
     """`pool`: an already started `local_pool` to run on (kept open; the benchmarks time it warm), else one of
     `workers` processes is started and shut down here."""
     if workers == 1 and pool is None:
-        for part in _chunks(configs, chunk):
+        for part in _chunks(configs, chunk, 1):
             yield from run_configs(part, record, record_dir, engine)
         return
     own = pool is None
@@ -38,7 +48,8 @@ def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_d
     try:
         # as_completed: each result is handed on as it finishes, in one pass over the futures (waiting on the whole
         # pending set per result re-registers a waiter on every future each time: quadratic in the chunk count).
-        futures = [pool.submit(run_configs, part, record, record_dir, engine) for part in _chunks(configs, chunk)]
+        futures = [pool.submit(run_configs, part, record, record_dir, engine)
+                   for part in _chunks(configs, chunk, workers)]
         for future in as_completed(futures):
             yield from future.result()
     finally:
@@ -47,7 +58,7 @@ def run_local(configs: list[dict[str, Any]], workers: int, record: str, record_d
 
 
 def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir: str, address: str | None,
-            chunk: int = 1, engine: str = "episode") -> Iterator[dict[str, Any]]:
+            chunk: int | None = None, engine: str = "episode") -> Iterator[dict[str, Any]]:
     try:
         import ray
     except ImportError:
@@ -61,7 +72,8 @@ def run_ray(configs: list[dict[str, Any]], workers: int, record: str, record_dir
         started = True
     try:
         remote = ray.remote(num_cpus=1)(run_configs)
-        pending = [remote.remote(part, record, record_dir, engine) for part in _chunks(configs, chunk)]
+        size = workers if address is None else int(ray.cluster_resources().get("CPU", workers))
+        pending = [remote.remote(part, record, record_dir, engine) for part in _chunks(configs, chunk, size)]
         while pending:
             finished, pending = ray.wait(pending, num_returns=1)
             for ref in finished:

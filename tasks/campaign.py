@@ -37,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     p.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or Ray")
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance)")
-    p.add_argument("--chunk", type=int, default=1, help="episodes per task sent to a worker (default 1)")
+    p.add_argument("--chunk", default="auto", help="episodes per task sent to a worker: a number, or auto (default: "
+                                                   "guided, big tasks first and single episodes at the end)")
     p.add_argument("--engine", default="episode", choices=ENGINES,
                    help="episode: run_episode per episode (default); batch: uav_mj.batch lockstep over each chunk")
     p.add_argument("--record", default="none", choices=RECORD_MODES, help="write .rrd recordings (default none)")
@@ -106,14 +107,15 @@ def _main(argv: Sequence[str] | None) -> int:
         return 0
     if args.workers < 1:
         raise InputError(f"--workers {args.workers} is invalid: must be >= 1")
-    if args.chunk < 1:
-        raise InputError(f"--chunk {args.chunk} is invalid: must be >= 1")
+    chunk = None if args.chunk == "auto" else (int(args.chunk) if args.chunk.isdigit() else 0)
+    if chunk is not None and chunk < 1:
+        raise InputError(f"--chunk {args.chunk} is invalid: must be auto or a whole number >= 1")
     spec = resolve_spec(args)
     configs = expand(spec)
     path = args.out / f"{spec.name}.csv"
     written, total = run_campaign(configs, path, workers=args.workers, backend=args.backend,
                                   ray_address=args.ray_address, record=args.record,
-                                  record_dir=str(args.out / f"{spec.name}_recordings"), chunk=args.chunk,
+                                  record_dir=str(args.out / f"{spec.name}_recordings"), chunk=chunk,
                                   engine=args.engine,
                                   limit=args.limit, progress=not args.no_progress)
     print(f"{spec.name}: {written} episodes run, {total} in {path}")
@@ -122,7 +124,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 def run_campaign(configs: list[dict[str, Any]], path: Path, *, workers: int = 1, backend: str = "local",
                  ray_address: str | None = None, record: str = "none", record_dir: str = "logs",
-                 chunk: int = 1, limit: int | None = None, progress: bool = False,
+                 chunk: int | None = None, limit: int | None = None, progress: bool = False,
                  engine: str = "episode") -> tuple[int, int]:
     """Run every configuration not yet in the table at `path`; returns (episodes run now, rows in the table)."""
     from tasks.backends import run_local, run_ray

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 import signal
 import subprocess
@@ -80,9 +81,23 @@ def test_malformed_campaign_files_rejected(tmp_path: Path, capsys, text: str, me
 
 def test_bad_flags_rejected(tmp_path: Path, capsys) -> None:
     for argv in (["--workers", "0"], ["--generator", "gap", "--set", "gap_m"], ["--record", "some"],
-                 ["--generator", "gap", "--set", "gap_width=3"], ["--summarize", str(tmp_path / "none.csv")]):
+                 ["--generator", "gap", "--set", "gap_width=3"], ["--summarize", str(tmp_path / "none.csv")],
+                 ["--chunk", "0"], ["--chunk", "some"], ["--chunk", "-2"]):
         assert main([*argv, "--out", str(tmp_path / "out"), "--no-progress"]) == 2, argv
         assert capsys.readouterr().err.startswith("error: ")
+
+
+@pytest.mark.parametrize("n, workers", [(1, 1), (7, 2), (30, 2), (225, 2), (1000, 8)])
+def test_guided_chunks_cover_every_episode_once_big_first(n: int, workers: int) -> None:
+    from tasks.backends import _chunks
+
+    configs = [{"id": str(i)} for i in range(n)]
+    parts = _chunks(configs, None, workers)
+    assert [c for part in parts for c in part] == configs                   # every one, once, in order
+    sizes = [len(p) for p in parts]
+    assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+    assert len(parts) <= 2 * workers * (1 + math.log(n + 1)) + 2 * workers  # few tasks: the per-task cost is paid rarely
+    assert [len(p) for p in _chunks(configs, 4, workers)] == [4] * (n // 4) + ([n % 4] if n % 4 else [])
 
 
 def test_common_random_numbers_and_stable_ids(tmp_path: Path) -> None:
