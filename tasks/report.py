@@ -4,8 +4,8 @@ Writes `<out>/report.md` and PNGs: the paper's Figs. 2-7 regenerated (as flown, 
 expansion-rate law on scenarios 1-3, Figs. 5-7 the angular-width law), each with (a) the path among the obstacles,
 the safety circle at closest approach and the minimum-distance labels, (b) heading and expansion rate against time;
 the paper-versus-measured table (tasks/paper_table.py); and campaign plots with 95 % Wilson intervals — success rate
-against obstacle density, against the disturbance level and per scenario family, per law — from a results table. Without --results it
-runs (or resumes) the default campaign into `<out>/campaign/`.
+against obstacle density, against the disturbance level and per scenario family, per law — from a results table.
+Without --results it runs (or resumes) the default campaign into `<out>/campaign/`.
 """
 
 from __future__ import annotations

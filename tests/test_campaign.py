@@ -96,7 +96,8 @@ def test_guided_chunks_cover_every_episode_once_big_first(n: int, workers: int) 
     assert [c for part in parts for c in part] == configs                   # every one, once, in order
     sizes = [len(p) for p in parts]
     assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
-    assert len(parts) <= 2 * workers * (1 + math.log(n + 1)) + 2 * workers  # few tasks: the per-task cost is paid rarely
+    # Few tasks, so the per-task cost is paid rarely.
+    assert len(parts) <= 2 * workers * (1 + math.log(n + 1)) + 2 * workers
     assert [len(p) for p in _chunks(configs, 4, workers)] == [4] * (n // 4) + ([n % 4] if n % 4 else [])
 
 

@@ -13,7 +13,8 @@ Python per episode). Around it, per control period and vectorised over the group
 geometric sensor (`sensors.geometric`), the finite-difference estimator (`expansion.FiniteDifference`), the
 steering laws (their `terms` take leading batch dims), the actuator limit, the collision and goal checks
 (`geometry.segment_distance`; with moving obstacles `geometry.positions_at` and `relative_segment_distance`) and
-the time limit — the very functions the single path calls, on arrays with a leading episode dim. An episode that ends (goal, collision, time limit, physics error) drops out of the running set.
+the time limit — the very functions the single path calls, on arrays with a leading episode dim. An episode that
+ends (goal, collision, time limit, physics error) drops out of the running set.
 
 Scope: the undisturbed harness. A scenario with wind, actuator lag / delay / turn limit or sensor errors is rejected
 (`unsupported`) — those run through `run_episode` until the batch models them too.
