@@ -19,7 +19,7 @@ from bench.measures import MEASURES, Bench  # noqa: E402
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="shorter episodes, fewer repeats (under a minute)")
+    parser.add_argument("--quick", action="store_true", help="shorter episodes, fewer repeats (about 90 s)")
     parser.add_argument("--repeats", type=int, default=None, help="timing repeats, best taken (default 5, quick 3)")
     args = parser.parse_args(argv)
     if args.repeats is not None and args.repeats < 1:
