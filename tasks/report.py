@@ -41,6 +41,13 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def fly_figure(task: str, law_name: str):
     from controllers.registry import get_law, parse_params
     from tasks.paper import AS_FLOWN_PARAMS
@@ -90,10 +97,7 @@ def plot_figure(number: int, record, law: str, path: Path) -> Path:
     bottom.set_ylabel("expansion rate (deg/s)")
     bottom.set_xlabel("time (s)")
     bottom.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_rates(series: dict, path: Path, xlabel: str, title: str, categorical: bool = False) -> Path:
@@ -118,10 +122,7 @@ def plot_rates(series: dict, path: Path, xlabel: str, title: str, categorical: b
     ax.set_ylabel("success rate (%) with 95 % Wilson interval")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_clearance(rows: list[dict[str, str]], path: Path) -> Path:
@@ -140,10 +141,7 @@ def plot_clearance(rows: list[dict[str, str]], path: Path) -> Path:
     ax.set_ylabel("fraction of episodes <= x")
     ax.set_title("Minimum clearance distribution")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def campaign_section(results: Path, out: Path) -> list[str]:

@@ -210,7 +210,7 @@ class _Group:
                 range_m[i, :n] = s.sensor.range
                 collision[i, :n] = radius[i, :n] + s.uav.radius
         speed = np.hypot(velocity[..., 0], velocity[..., 1]).max(axis=1, initial=0.0)
-        near_margin = NEAR_MARGIN_M + (speed * self.period if self.moving else np.zeros(m))
+        near_margin = NEAR_MARGIN_M + speed * self.period
         return _Lanes(obstacle_xy=xy, velocity=velocity, near_margin=near_margin, radius=radius, assumed=assumed,
                       range_m=range_m, collision=collision,
                       goal=np.array([s.goal.position for s in scenarios], dtype=float),

@@ -368,6 +368,10 @@ class LiveStream:
 
     def _start(self, scenario: Scenario) -> None:
         self._started = True
+        # Moving obstacles: (start centres, velocities), to place them at each logged row's time.
+        self._motion = None if not scenario.moving_obstacles else (
+            np.array([o.position for o in scenario.obstacles], dtype=float),
+            np.array([o.velocity for o in scenario.obstacles], dtype=float))
         self._rec.send_blueprint(default_blueprint(scenario))
         self._rec.send_recording_name(self._name or f"{scenario.name} · live")
         _log_scene(self._rec, scenario)
@@ -394,12 +398,9 @@ class LiveStream:
                 rr.Arrows2D(origins=p, vectors=ARROW_LENGTH_M * np.array([[np.cos(psi), -np.sin(psi)]])),
                 rr.Ellipses2D.from_fields(centers=np.repeat(p, 2, axis=0)))
         rec.log("world/path/flown", rr.Points2D(positions=p))
-        scenario = self._builder.scenario  # type: ignore[union-attr]
-        if scenario.moving_obstacles:
-            start = np.array([o.position for o in scenario.obstacles], dtype=float)
-            velocity = np.array([o.velocity for o in scenario.obstacles], dtype=float)
+        if self._motion is not None:
             rec.log("world/obstacles", rr.Ellipses2D.from_fields(
-                centers=_display(positions_at(start, velocity, float(a["time"][k])))))
+                centers=_display(positions_at(*self._motion, float(a["time"][k])))))
         rec.log("state/heading", rr.Scalars(np.degrees(psi)))
         rec.log("state/turn_rate", rr.Scalars(np.degrees(a["turn_rate"][k])))
         for i, o in enumerate(self._builder.scenario.obstacles):  # type: ignore[union-attr]

@@ -85,7 +85,7 @@ class UavTask(control.Task):
         self._mocap_rows = np.flatnonzero(world.obstacle_mocap >= 0)
         self._mocap_ids = world.obstacle_mocap[self._mocap_rows]
         speeds = np.hypot(world.obstacle_velocity[:, 0], world.obstacle_velocity[:, 1])
-        self._near_margin = NEAR_MARGIN_M + (float(speeds.max()) * period if self._moving else 0.0)
+        self._near_margin = NEAR_MARGIN_M + float(speeds.max(initial=0.0)) * period
         self._yaw_dof = int(world.dof_adr[2])
         # x, y, yaw, x_dot, y_dot, yaw_rate: where they sit in [qpos, qvel]
         self._uav_state = np.concatenate([world.qpos_adr, world.model.nq + world.dof_adr])
@@ -154,7 +154,7 @@ class UavTask(control.Task):
         """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
         w = self.world
         c, s = math.cos(heading), math.sin(heading)
-        wx, wy = self._wind.at(self._k, self._k * self._period, position, c, s)
+        wx, wy = self._wind.velocity(self._k, self._k * self._period, position, c, s)
         ctrl = physics.data.ctrl
         ctrl[w.actuator_airspeed] = self._airspeed + c * wx + s * wy
         ctrl[w.actuator_sideslip] = -s * wx + c * wy

@@ -45,7 +45,7 @@ def gust_velocity(gust: Gust, t: float) -> tuple[float, float]:
 class WindField:
     """Wind at control step k. `reset(seed)` restarts the turbulence record, so an episode replays exactly.
 
-    `at` runs every control step on Python floats (numpy scalars cost several times more per operation).
+    `velocity` runs every control step on Python floats (numpy scalars cost several times more per operation).
     """
 
     def __init__(self, wind: Wind, airspeed: float, control_period_s: float) -> None:
@@ -83,13 +83,10 @@ class WindField:
         self._advance(k)
         return self._block[k - self._k0]
 
-    def velocity(self, k: int, t: float, position: np.ndarray, heading: float) -> tuple[float, float]:
-        """World-frame horizontal wind (m/s) at control step k, time t, at `position`, for a UAV heading `heading`."""
-        return self.at(k, t, position, math.cos(heading), math.sin(heading))
-
-    def at(self, k: int, t: float, position: np.ndarray, cos_heading: float,
-           sin_heading: float) -> tuple[float, float]:
-        """`velocity` given the heading's cosine and sine (the task needs them too)."""
+    def velocity(self, k: int, t: float, position: np.ndarray, cos_heading: float,
+                 sin_heading: float) -> tuple[float, float]:
+        """World-frame horizontal wind (m/s) at control step k, time t, at `position`, for a UAV whose heading has
+        this cosine and sine (turbulence is along and across it; the caller has them for the body frame too)."""
         wx, wy = self._mean
         if self._shear is not None:
             (a, b), (c, d) = self._shear
