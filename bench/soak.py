@@ -28,9 +28,10 @@ def rss_mb() -> float:
 
 
 def random_config(rng: np.random.Generator, i: int) -> dict:
-    from controllers.registry import LAWS, params_as_dict
+    from controllers.registry import LAWS
     from tasks.campaign_spec import episode_id
-    from tasks.generators import GENERATORS, make_params, params_dict
+    from tasks.generators import GENERATORS, make_params
+    from uav_mj.params import as_dict
 
     kind = sorted(GENERATORS)[i % len(GENERATORS)]
     course = {"speed": float(rng.uniform(3.0, 6.0))}
@@ -47,9 +48,9 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
                   "moving_cylinders": {"count": float(rng.integers(1, 4)), "clear_radius_m": 20.0}}[kind]
         values = {**course, **values}
     law = sorted(LAWS)[int(rng.integers(len(LAWS)))]
-    config = {"generator": kind, "kind": kind, "gen": params_dict(make_params(kind, values)), "swept": [],
+    config = {"generator": kind, "kind": kind, "gen": as_dict(make_params(kind, values)), "swept": [],
               "level": "nominal", "overrides": {}, "seed": int(rng.integers(2**31)), "law": law,
-              "law_params": params_as_dict(LAWS[law].Params())}
+              "law_params": as_dict(LAWS[law].Params())}
     config["id"] = episode_id(config)
     return config
 

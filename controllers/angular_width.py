@@ -10,11 +10,13 @@ obstacles, as the paper does ("conservatively set using the radius of the smalle
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Sequence
 
 import numpy as np
 
-from controllers.potential import SteeringParams, clip_distance, clip_width, param, steering_terms
+from controllers.potential import SteeringParams, clip_distance, clip_width, steering_terms
+from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
 
@@ -27,13 +29,21 @@ _CAP = np.pi / 2 - 1e-6
 @dataclass(frozen=True)
 class Params(SteeringParams):
     c5_variant: str = param("asin", "", "c5 from 2 asin (geometry, default) or 2 arctan (as printed in eq. 8)",
-                             C5_VARIANTS)
-    min_radius: float | None = param(None, "m", "r_min in c5 (default: smallest assumed obstacle radius)")
+                             choices=C5_VARIANTS)
+    min_radius: float | None = param(None, "m", "r_min in c5 (default: smallest assumed obstacle radius)",
+                                     kind="float")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.min_radius is not None and not (np.isfinite(self.min_radius) and self.min_radius > 0):
-            raise ValidationError("param min_radius", self.min_radius, "must be a finite radius > 0 m, or none")
+            raise ValidationError("min_radius", self.min_radius, "must be a finite radius > 0 m, or none")
+
+
+def resolve(p: Params, assumed_radii: Sequence[float]) -> Params:
+    """The parameters as flown among obstacles with these size priors: r_min filled in (what summaries record)."""
+    if p.min_radius is not None or not len(assumed_radii):
+        return p
+    return replace(p, min_radius=float(min(assumed_radii)))
 
 
 def c5(p: Params, obs: Observation) -> np.ndarray:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import SteeringParams, clip_distance, clip_width, param, steering_terms
+from controllers.potential import SteeringParams, clip_distance, clip_width, steering_terms
+from uav_mj.params import param
 from uav_mj.observation import Observation, SteeringTerms
 
 NAME = "distance"

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import SteeringParams, clip_rate, param, steering_terms
+from controllers.potential import SteeringParams, clip_rate, steering_terms
+from uav_mj.params import param
 from uav_mj.observation import Observation, SteeringTerms
 
 NAME = "expansion_rate"

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.heading import ConeParams, compress, cones, relative_bearings, slot_back, steer, tie_side
-from controllers.potential import clip_distance, goal_offset, param
+from controllers.potential import clip_distance, goal_offset
+from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
 
@@ -40,9 +41,9 @@ class Params(ConeParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.alpha_m < 0:
-            raise ValidationError("param alpha_m", self.alpha_m, "must be >= 0 m")
+            raise ValidationError("alpha_m", self.alpha_m, "must be >= 0 m")
         if not 0.0 < self.fov_deg <= 360.0:
-            raise ValidationError("param fov_deg", self.fov_deg, "must be in (0, 360] deg")
+            raise ValidationError("fov_deg", self.fov_deg, "must be in (0, 360] deg")
 
 
 def gaps(lo: np.ndarray, hi: np.ndarray, active: np.ndarray, edge: float) -> tuple[np.ndarray, np.ndarray]:

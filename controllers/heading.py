@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.potential import GoalParams, clip_distance, clip_rate, clip_width, damping, goal_gain, goal_offset, \
-    param
+from controllers.potential import GoalParams, clip_distance, clip_rate, clip_width, damping, goal_gain, goal_offset
+from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.geometry import wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
@@ -49,9 +49,9 @@ class ConeParams(HeadingParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.margin_m < 0:
-            raise ValidationError("param margin_m", self.margin_m, "must be >= 0 m")
+            raise ValidationError("margin_m", self.margin_m, "must be >= 0 m")
         if self.horizon_m <= 0:
-            raise ValidationError("param horizon_m", self.horizon_m, "must be > 0 m")
+            raise ValidationError("horizon_m", self.horizon_m, "must be > 0 m")
 
 
 def estimated_distance(obs: Observation) -> np.ndarray:

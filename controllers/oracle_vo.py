@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.heading import HeadingParams, compress, slot_back, steer, tie_side
-from controllers.potential import clip_distance, param
+from controllers.potential import clip_distance
+from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.geometry import relative_segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
@@ -46,13 +47,13 @@ class Params(HeadingParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.horizon_s <= 0:
-            raise ValidationError("param horizon_s", self.horizon_s, "must be > 0 s")
+            raise ValidationError("horizon_s", self.horizon_s, "must be > 0 s")
         if self.margin_m < 0:
-            raise ValidationError("param margin_m", self.margin_m, "must be >= 0 m")
+            raise ValidationError("margin_m", self.margin_m, "must be >= 0 m")
         if self.turn_rate <= 0:
-            raise ValidationError("param turn_rate", self.turn_rate, "must be > 0 rad/s")
+            raise ValidationError("turn_rate", self.turn_rate, "must be > 0 rad/s")
         if self.headings != int(self.headings) or not 2 <= self.headings <= 360:
-            raise ValidationError("param headings", self.headings, "must be a whole number from 2 to 360")
+            raise ValidationError("headings", self.headings, "must be a whole number from 2 to 360")
 
 
 def clearances(p: Params, obs: Observation, truth: Truth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -8,19 +8,14 @@ works on one observation or on a batch (leading dimensions broadcast).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-from uav_mj.errors import ValidationError, unknown_choice
+from uav_mj.errors import ValidationError
 from uav_mj.geometry import wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
-
-
-def param(default: Any, unit: str, doc: str, choices: tuple[str, ...] = ()) -> Any:
-    """A law parameter: its default, its unit and what it means (shown by `--list`)."""
-    return field(default=default, metadata={"unit": unit, "doc": doc, "choices": choices})
+from uav_mj.params import finite_fields, param
 
 
 @dataclass(frozen=True)
@@ -33,12 +28,7 @@ class GoalParams:
     c2: float = param(0.4, "1", "minimum goal attraction toward a distant goal")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.metadata["choices"] and value not in f.metadata["choices"]:
-                raise unknown_choice(f"param {f.name}", value, f.metadata["choices"])
-            if isinstance(value, float) and not np.isfinite(value):
-                raise ValidationError(f"param {f.name}", value, "must be finite")
+        finite_fields(self)
 
 
 @dataclass(frozen=True)
@@ -51,7 +41,7 @@ class SteeringParams(GoalParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.c3 <= 0:
-            raise ValidationError("param c3", self.c3, "must be > 0 (1/rad): it divides the potential")
+            raise ValidationError("c3", self.c3, "must be > 0 (1/rad): it divides the potential")
 
 
 # Physical domain of each observation; clipping to it keeps every finite input finite on output and never binds

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.heading import PI, covered, one_hot, relative_bearings, tie_side
-from controllers.potential import GoalParams, clip_rate, clip_width, damping, goal_gain, goal_offset, param
+from controllers.potential import GoalParams, clip_rate, clip_width, damping, goal_gain, goal_offset
+from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
 
@@ -46,11 +47,11 @@ class Params(GoalParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.tau_c <= 0:
-            raise ValidationError("param tau_c", self.tau_c, "must be > 0 s")
+            raise ValidationError("tau_c", self.tau_c, "must be > 0 s")
         if not 0.0 <= self.ahead_deg <= 90.0:
-            raise ValidationError("param ahead_deg", self.ahead_deg, "must be in [0, 90] deg")
+            raise ValidationError("ahead_deg", self.ahead_deg, "must be in [0, 90] deg")
         if self.saccade_rate <= 0:
-            raise ValidationError("param saccade_rate", self.saccade_rate, "must be > 0 rad/s")
+            raise ValidationError("saccade_rate", self.saccade_rate, "must be > 0 rad/s")
 
 
 def time_to_contact(obs: Observation) -> np.ndarray:

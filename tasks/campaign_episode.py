@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.registry import get_law, param_units, parse_params
+from controllers.registry import get_law, param_units
+from uav_mj.params import from_mapping
 from tasks.campaign_spec import build_scenario
 from uav_mj.batch import iter_batch
 from uav_mj.difficulty import Difficulty, difficulty
@@ -43,8 +44,7 @@ NONDETERMINISTIC_COLUMNS = ("law_time_per_decision_s",)
 
 def _law_params(config: dict[str, Any]) -> Any:
     law = get_law(config["law"])
-    return law, parse_params(law, [f"{k}={str(v).lower() if isinstance(v, bool) else v}"
-                                   for k, v in config["law_params"].items() if v is not None])
+    return law, from_mapping(law.Params, {k: v for k, v in config["law_params"].items() if v is not None}, "law_params")
 
 
 def fly(config: dict[str, Any]) -> EpisodeRecord:

@@ -1,7 +1,7 @@
 """Campaign files: laws x generators (with parameter sweeps) x disturbance levels x seeds, strictly validated.
 
 ```toml
-name = "default"                       # names the results table
+name = "field_study"                   # names the results table
 laws = ["expansion_rate", "angular_width", "distance"]
 seeds = 8                              # seeds seed_start .. seed_start + seeds - 1
 seed_start = 0
@@ -34,10 +34,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controllers.registry import get_law, params_as_dict, parse_params
-from tasks.generators import generate, get_generator, make_params, params_dict
-from uav_mj.errors import InputError, ValidationError, unknown_key
-from uav_mj.scenario import NAME_PATTERN, Scenario, name_from_file, read_toml, scenario_from_dict
+from controllers.registry import get_law
+from tasks.generators import generate, get_generator, make_params
+from uav_mj.errors import ValidationError, unknown_key
+from uav_mj.params import as_dict, from_mapping, integer, name, name_from_file, read_toml
+from uav_mj.scenario import Scenario, scenario_from_dict
 
 MAX_EPISODES = 1_000_000
 
@@ -59,18 +60,6 @@ class CampaignSpec:
     seeds: tuple[int, ...]
 
 
-def _name(where: str, value: object) -> str:
-    if not isinstance(value, str) or not NAME_PATTERN.match(value):
-        raise ValidationError(where, value, "must be a non-empty name of letters, digits, '_', '.', '-'")
-    return value
-
-
-def _int(where: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValidationError(where, value, f"must be an integer >= {minimum}")
-    return value
-
-
 def _table(where: str, value: object) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ValidationError(where, value, f"must be a table ([{where}])")
@@ -78,9 +67,9 @@ def _table(where: str, value: object) -> dict[str, Any]:
 
 
 def _choice(where: str, value: object, lookup: Any) -> str:
-    name = _name(where, value)
+    name(where, value)
     try:
-        return lookup(name).name
+        return lookup(value).name
     except ValidationError as exc:
         raise ValidationError(where, value, exc.allowed) from None
 
@@ -96,15 +85,15 @@ TOP_KEYS = {"name", "laws", "seeds", "seed_start", "law_params", "generators", "
 
 def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
     _strict("", data, TOP_KEYS)
-    name = _name("name", data.get("name", "campaign"))
+    campaign = name("name", data.get("name", "campaign"))
     laws_raw = data.get("laws", ["expansion_rate", "angular_width", "distance"])
     if not isinstance(laws_raw, list) or not laws_raw:
         raise ValidationError("laws", laws_raw, "must be a non-empty array of law names")
     laws = tuple(_choice(f"laws[{i}]", v, get_law) for i, v in enumerate(laws_raw))
     if len(set(laws)) != len(laws):
         raise ValidationError("laws", laws_raw, "must not repeat a law")
-    n = _int("seeds", data.get("seeds", 8), 1)
-    start = _int("seed_start", data.get("seed_start", 0), 0)
+    n = integer("seeds", data.get("seeds", 8), 1)
+    start = integer("seed_start", data.get("seed_start", 0), 0)
 
     overrides = _table("law_params", data.get("law_params", {}))
     law_params = {}
@@ -113,14 +102,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
             raise ValidationError(f"law_params.{law_name}", law_name, "must be one of laws = " + ", ".join(laws))
     for law_name in laws:
         values = _table(f"law_params.{law_name}", overrides.get(law_name, {}))
-        law = get_law(law_name)
-        try:
-            params = parse_params(law, [f"{k}={str(v).lower() if isinstance(v, bool) else v}"
-                                        for k, v in values.items()])
-        except ValidationError as exc:
-            raise ValidationError(f"law_params.{law_name}.{exc.field.removeprefix('param ')}", exc.value,
-                                  exc.allowed) from None
-        law_params[law_name] = params_as_dict(params)
+        law_params[law_name] = as_dict(from_mapping(get_law(law_name).Params, values, f"law_params.{law_name}"))
 
     gens_raw = data.get("generators", [{"kind": "random_field"}])
     if not isinstance(gens_raw, list) or not gens_raw:
@@ -133,7 +115,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
         if "kind" not in g:
             raise ValidationError(f"{where}.kind", None, "required: a generator kind")
         kind = _choice(f"{where}.kind", g["kind"], get_generator)
-        label = _name(f"{where}.label", g.get("label", kind))
+        label = name(f"{where}.label", g.get("label", kind))
         params = _table(f"{where}.params", g.get("params", {}))
         sweep = []
         for key, value in params.items():
@@ -157,7 +139,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
     levels = {}
     probe = generate("head_on", {}, 0)
     for level, sections in levels_raw.items():
-        _name(f"levels.{level}", level)
+        name(f"levels.{level}", level)
         sections = _table(f"levels.{level}", sections)
         for section, values in sections.items():
             _table(f"levels.{level}.{section}", values)
@@ -169,7 +151,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
     total = len(laws) * n * len(levels) * sum(len(_combos(g)) for g in generators)
     if total > MAX_EPISODES:
         raise ValidationError("seeds", n, f"the campaign would have {total} episodes (limit {MAX_EPISODES})")
-    return CampaignSpec(name, laws, law_params, tuple(generators), levels, tuple(range(start, start + n)))
+    return CampaignSpec(campaign, laws, law_params, tuple(generators), levels, tuple(range(start, start + n)))
 
 
 def campaign_data(path: str | Path) -> dict[str, Any]:
@@ -215,8 +197,7 @@ def apply_overrides(s: Scenario, sections: dict[str, dict[str, Any]], seed: int)
         if not isinstance(base, dict):
             raise ValidationError(section, values, "is not a settings section of a scenario")
         data[section] = {**base, **values}
-    if "seed" in {f.name for f in dataclasses.fields(Scenario)}:
-        data["seed"] = seed
+    data["seed"] = seed
     return scenario_from_dict(data)
 
 
@@ -232,7 +213,7 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
     out = []
     for g in spec.generators:
         for combo in _combos(g):
-            full = params_dict(make_params(g.kind, combo))
+            full = as_dict(make_params(g.kind, combo))
             for level, sections in spec.levels.items():
                 for seed in spec.seeds:
                     for law in spec.laws:
@@ -251,8 +232,4 @@ def build_scenario(config: dict[str, Any]) -> Scenario:
     """The scenario of one episode: generated from (kind, params, seed) only, then the level's overrides."""
     s = generate(config["kind"], make_params(config["kind"], config["gen"]), config["seed"],
                  name=f"{config['generator']}_{config['seed']}")
-    return apply_overrides(s, config["overrides"], config["seed"]) if config["overrides"] or _has_seed() else s
-
-
-def _has_seed() -> bool:
-    return "seed" in {f.name for f in dataclasses.fields(Scenario)}
+    return apply_overrides(s, config["overrides"], config["seed"])

@@ -28,21 +28,20 @@ Kinds:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from uav_mj.errors import ValidationError, unknown_choice, unknown_key
+from uav_mj.errors import ValidationError, unknown_choice
+from uav_mj.params import fraction, from_mapping, listing as params_listing, nonnegative, ordered, param, \
+    positive
 from uav_mj.scenario import Goal, Obstacle, Scenario, Sim, Uav
 
 UAV_RADIUS_M = Uav().radius
 
+MAX_EXPECTED_OBSTACLES = 2000
 SCENARIO_STREAM = 0x5CE7  # spawn key of the scenario-variation stream (disturbance streams use small keys)
-
-
-def _p(default: Any, unit: str, doc: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
 
 
 def scenario_rng(seed: int) -> np.random.Generator:
@@ -53,93 +52,174 @@ def scenario_rng(seed: int) -> np.random.Generator:
 class Course:
     """Shared by every generator: a straight course from (0, 0) east to (length_m, 0)."""
 
-    length_m: float = _p(300.0, "m", "start-to-goal distance (start (0, 0), goal (length_m, 0))")
-    speed: float = _p(3.0, "m/s", "airspeed (paper: 0.9; 3 keeps campaigns cheap)")
-    goal_radius_m: float = _p(5.0, "m", "goal reached within this distance (paper: 1; at 3 m/s a UAV that "
+    length_m: float = param(300.0, "m", "start-to-goal distance (start (0, 0), goal (length_m, 0))")
+    speed: float = param(3.0, "m/s", "airspeed (paper: 0.9; 3 keeps campaigns cheap)")
+    goal_radius_m: float = param(5.0, "m", "goal reached within this distance (paper: 1; at 3 m/s a UAV that "
                                         "misses a 1 m goal can orbit it until the time limit)")
+
+    def __post_init__(self) -> None:
+        positive("speed", self.speed), positive("length_m", self.length_m)
+        positive("goal_radius_m", self.goal_radius_m)
+        if self.length_m <= 2 * self.goal_radius_m:
+            raise ValidationError("length_m", self.length_m, f"must exceed 2 x goal_radius_m = {2 * self.goal_radius_m} m")
 
 
 @dataclass(frozen=True)
 class RandomField(Course):
-    density_per_km2: float = _p(100.0, "1/km^2", "expected obstacle centres per km^2 of the field rectangle")
-    radius_min_m: float = _p(5.0, "m", "smallest cylinder radius (uniform between min and max)")
-    radius_max_m: float = _p(20.0, "m", "largest cylinder radius")
-    half_width_m: float = _p(150.0, "m", "field rectangle: x in [0, length_m], |y| <= half_width_m")
-    clear_radius_m: float = _p(60.0, "m", "no obstacle surface within this distance of the start or the goal")
-    estimated_radius_m: float | None = _p(None, "m", "size prior given to every obstacle (default: the true radius)")
+    density_per_km2: float = param(100.0, "1/km^2", "expected obstacle centres per km^2 of the field rectangle")
+    radius_min_m: float = param(5.0, "m", "smallest cylinder radius (uniform between min and max)")
+    radius_max_m: float = param(20.0, "m", "largest cylinder radius")
+    half_width_m: float = param(150.0, "m", "field rectangle: x in [0, length_m], |y| <= half_width_m")
+    clear_radius_m: float = param(60.0, "m", "no obstacle surface within this distance of the start or the goal")
+    estimated_radius_m: float | None = param(None, "m", "size prior given to every obstacle (default: the true "
+                                                        "radius)", kind="float")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        nonnegative("density_per_km2", self.density_per_km2)
+        positive("radius_min_m", self.radius_min_m), positive("half_width_m", self.half_width_m)
+        ordered(self, "radius_min_m", "radius_max_m")
+        if self.clear_radius_m < UAV_RADIUS_M:
+            raise ValidationError("clear_radius_m", self.clear_radius_m, f"must be >= the UAV radius {UAV_RADIUS_M} m")
+        if self.clear_radius_m + self.radius_max_m >= min(self.half_width_m, self.length_m / 2.0) * 0.9:
+            raise ValidationError("clear_radius_m", self.clear_radius_m,
+                                  "clear_radius_m + radius_max_m must be < 0.9 x min(half_width_m, length_m / 2)")
+        if self.estimated_radius_m is not None:
+            positive("estimated_radius_m", self.estimated_radius_m)
+        if self.density_per_km2 * self.length_m * 2 * self.half_width_m * 1e-6 > MAX_EXPECTED_OBSTACLES:
+            raise ValidationError("density_per_km2", self.density_per_km2,
+                                  f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles")
 
 
 @dataclass(frozen=True)
 class PaperJitter:
-    base: str = _p("two_obstacles", "", "paper scenario: single_obstacle, two_obstacles or size_error")
-    position_jitter_m: float = _p(10.0, "m", "each obstacle centre moves by N(0, sigma^2) per axis")
-    radius_jitter: float = _p(0.1, "", "each radius scales by U(1 - j, 1 + j); the size prior scales with it")
-    speed: float = _p(0.9, "m/s", "airspeed (paper: 0.9); the course is the paper's 1000 m")
+    base: str = param("two_obstacles", "", "paper scenario", choices=("single_obstacle", "two_obstacles", "size_error"))
+    position_jitter_m: float = param(10.0, "m", "each obstacle centre moves by N(0, sigma^2) per axis")
+    radius_jitter: float = param(0.1, "", "each radius scales by U(1 - j, 1 + j); the size prior scales with it")
+    speed: float = param(0.9, "m/s", "airspeed (paper: 0.9); the course is the paper's 1000 m")
+
+    def __post_init__(self) -> None:
+        positive("speed", self.speed)
+        if not 0.0 <= nonnegative("position_jitter_m", self.position_jitter_m) <= 50.0:
+            raise ValidationError("position_jitter_m", self.position_jitter_m, "must be <= 50 m")
+        if not 0.0 <= self.radius_jitter < 0.5:
+            raise ValidationError("radius_jitter", self.radius_jitter, "must be in [0, 0.5)")
 
 
 @dataclass(frozen=True)
 class HeadOn(Course):
-    radius_min_m: float = _p(10.0, "m", "cylinder radius, uniform in [min, max]")
-    radius_max_m: float = _p(20.0, "m", "")
-    at_min: float = _p(0.4, "", "obstacle position along the course, fraction in [at_min, at_max]")
-    at_max: float = _p(0.6, "", "")
-    offset_max_m: float = _p(1.0, "m", "lateral offset from the line, uniform in [-offset_max_m, offset_max_m]")
+    radius_min_m: float = param(10.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = param(20.0, "m", "")
+    at_min: float = param(0.4, "", "obstacle position along the course, fraction in [at_min, at_max]")
+    at_max: float = param(0.6, "", "")
+    offset_max_m: float = param(1.0, "m", "lateral offset from the line, uniform in [-offset_max_m, offset_max_m]")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
+        nonnegative("offset_max_m", self.offset_max_m)
+        fraction("at_min", self.at_min), fraction("at_max", self.at_max), ordered(self, "at_min", "at_max")
+        room = self.radius_max_m + UAV_RADIUS_M + 1.0
+        if self.at_min * self.length_m <= room or (1 - self.at_max) * self.length_m <= room:
+            raise ValidationError("at_min", self.at_min, "puts the obstacle on the start or the goal for this length_m")
 
 
 @dataclass(frozen=True)
 class Gap(Course):
-    gap_m: float = _p(60.0, "m", "surface-to-surface width of the gap between the two cylinders")
-    radius_m: float = _p(15.0, "m", "radius of both cylinders")
-    at: float = _p(0.5, "", "gap position along the course (fraction)")
-    offset_max_m: float = _p(10.0, "m", "gap centre's lateral offset, uniform in [-offset_max_m, offset_max_m]")
+    gap_m: float = param(60.0, "m", "surface-to-surface width of the gap between the two cylinders")
+    radius_m: float = param(15.0, "m", "radius of both cylinders")
+    at: float = param(0.5, "", "gap position along the course (fraction)")
+    offset_max_m: float = param(10.0, "m", "gap centre's lateral offset, uniform in [-offset_max_m, offset_max_m]")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive("gap_m", self.gap_m), positive("radius_m", self.radius_m), fraction("at", self.at)
+        nonnegative("offset_max_m", self.offset_max_m)
+        if min(self.at, 1 - self.at) * self.length_m <= self.radius_m + UAV_RADIUS_M + 1.0:
+            raise ValidationError("at", self.at, "puts a post on the start or the goal for this length_m")
 
 
 @dataclass(frozen=True)
 class GoalBehind(Course):
-    radius_min_m: float = _p(10.0, "m", "cylinder radius, uniform in [min, max]")
-    radius_max_m: float = _p(20.0, "m", "")
-    standoff_m: float = _p(60.0, "m", "goal to obstacle-surface distance, along the line")
-    offset_max_m: float = _p(1.0, "m", "lateral offset of the obstacle, uniform in [-offset_max_m, offset_max_m]")
+    radius_min_m: float = param(10.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = param(20.0, "m", "")
+    standoff_m: float = param(60.0, "m", "goal to obstacle-surface distance, along the line")
+    offset_max_m: float = param(1.0, "m", "lateral offset of the obstacle, uniform in [-offset_max_m, offset_max_m]")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
+        nonnegative("offset_max_m", self.offset_max_m)
+        if self.standoff_m <= UAV_RADIUS_M + self.goal_radius_m:
+            raise ValidationError("standoff_m", self.standoff_m, f"must exceed the UAV radius + goal_radius_m "
+                                  f"({UAV_RADIUS_M + self.goal_radius_m} m)")
+        if self.length_m - self.standoff_m - 2 * self.radius_max_m <= UAV_RADIUS_M + 1.0:
+            raise ValidationError("standoff_m", self.standoff_m, "puts the obstacle on the start for this length_m")
 
 
 @dataclass(frozen=True)
 class MovingCylinders(Course):
-    count: float = _p(1.0, "", "number of moving cylinders (a whole number, 1 to 20)")
-    radius_min_m: float = _p(5.0, "m", "cylinder radius, uniform in [min, max]")
-    radius_max_m: float = _p(15.0, "m", "")
-    speed_min_mps: float = _p(0.5, "m/s", "cylinder ground speed, uniform in [min, max]")
-    speed_max_mps: float = _p(2.0, "m/s", "")
-    crossing_min_deg: float = _p(45.0, "deg", "angle between the cylinder's velocity and the course, uniform in "
+    count: float = param(1.0, "", "number of moving cylinders (a whole number, 1 to 20)")
+    radius_min_m: float = param(5.0, "m", "cylinder radius, uniform in [min, max]")
+    radius_max_m: float = param(15.0, "m", "")
+    speed_min_mps: float = param(0.5, "m/s", "cylinder ground speed, uniform in [min, max]")
+    speed_max_mps: float = param(2.0, "m/s", "")
+    crossing_min_deg: float = param(45.0, "deg", "angle between the cylinder's velocity and the course, uniform in "
                                               "[min, max], from the left or the right (90: square crossing, 180: "
                                               "head-on, 0: the UAV overtakes)")
-    crossing_max_deg: float = _p(135.0, "deg", "")
-    at_min: float = _p(0.3, "", "encounter point along the course, fraction in [at_min, at_max]")
-    at_max: float = _p(0.7, "", "")
-    miss_max_m: float = _p(5.0, "m", "the cylinder's axis passes the encounter point within this distance (uniform)")
-    clear_radius_m: float = _p(30.0, "m", "no cylinder surface within this distance of the start or the goal at t = 0")
+    crossing_max_deg: float = param(135.0, "deg", "")
+    at_min: float = param(0.3, "", "encounter point along the course, fraction in [at_min, at_max]")
+    at_max: float = param(0.7, "", "")
+    miss_max_m: float = param(5.0, "m", "the cylinder's axis passes the encounter point within this distance (uniform)")
+    clear_radius_m: float = param(30.0, "m", "no cylinder surface within this distance of the start or the goal at t = 0")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.count != int(self.count) or not 1 <= self.count <= 20:
+            raise ValidationError("count", self.count, "must be a whole number from 1 to 20")
+        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
+        positive("speed_min_mps", self.speed_min_mps), ordered(self, "speed_min_mps", "speed_max_mps")
+        if not 0.0 <= self.crossing_min_deg <= self.crossing_max_deg <= 180.0:
+            raise ValidationError("crossing_min_deg", self.crossing_min_deg,
+                                  "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180")
+        fraction("at_min", self.at_min), fraction("at_max", self.at_max), ordered(self, "at_min", "at_max")
+        nonnegative("miss_max_m", self.miss_max_m)
+        if self.clear_radius_m < UAV_RADIUS_M:
+            raise ValidationError("clear_radius_m", self.clear_radius_m, f"must be >= the UAV radius {UAV_RADIUS_M} m")
 
 
 @dataclass(frozen=True)
 class BooleanField:
-    field_m: float = _p(150.0, "m", "L: the flight length the formula covers (the field is homogeneous within reach "
+    field_m: float = param(150.0, "m", "L: the flight length the formula covers (the field is homogeneous within reach "
                                     "of the course's first field_m; the goal lies beyond the field)")
-    speed: float = _p(3.0, "m/s", "airspeed")
-    goal_radius_m: float = _p(5.0, "m", "goal radius")
-    density_per_km2: float = _p(100.0, "1/km^2", "Poisson intensity of cylinder centres")
-    radius_min_m: float = _p(5.0, "m", "smallest cylinder radius (uniform between min and max)")
-    radius_max_m: float = _p(20.0, "m", "largest cylinder radius")
-    half_width_m: float = _p(30.0, "m", "field half-width across the course (>= radius_max_m + the UAV radius)")
+    speed: float = param(3.0, "m/s", "airspeed")
+    goal_radius_m: float = param(5.0, "m", "goal radius")
+    density_per_km2: float = param(100.0, "1/km^2", "Poisson intensity of cylinder centres")
+    radius_min_m: float = param(5.0, "m", "smallest cylinder radius (uniform between min and max)")
+    radius_max_m: float = param(20.0, "m", "largest cylinder radius")
+    half_width_m: float = param(30.0, "m", "field half-width across the course (>= radius_max_m + the UAV radius)")
+
+    def __post_init__(self) -> None:
+        _check_poisson(self)
+        positive("field_m", self.field_m)
+        if self.half_width_m < self.radius_max_m + UAV_RADIUS_M:
+            raise ValidationError("half_width_m", self.half_width_m, f"must be >= radius_max_m + the UAV radius "
+                                  f"= {self.radius_max_m + UAV_RADIUS_M} m (the field must cover every contact)")
 
 
 @dataclass(frozen=True)
 class MovingField:
-    window_s: float = _p(20.0, "s", "T: the flight time over which contacts are counted (the episode's time limit)")
-    speed: float = _p(3.0, "m/s", "airspeed V")
-    goal_radius_m: float = _p(5.0, "m", "goal radius (the goal lies beyond the field: flights end at the limit)")
-    density_per_km2: float = _p(100.0, "1/km^2", "Poisson intensity of cylinder centres at t = 0")
-    radius_min_m: float = _p(5.0, "m", "smallest cylinder radius (uniform between min and max)")
-    radius_max_m: float = _p(15.0, "m", "largest cylinder radius")
-    mover_speed_mps: float = _p(1.0, "m/s", "U: every cylinder's ground speed, in a uniformly random direction")
+    window_s: float = param(20.0, "s", "T: the flight time over which contacts are counted (the episode's time limit)")
+    speed: float = param(3.0, "m/s", "airspeed V")
+    goal_radius_m: float = param(5.0, "m", "goal radius (the goal lies beyond the field: flights end at the limit)")
+    density_per_km2: float = param(100.0, "1/km^2", "Poisson intensity of cylinder centres at t = 0")
+    radius_min_m: float = param(5.0, "m", "smallest cylinder radius (uniform between min and max)")
+    radius_max_m: float = param(15.0, "m", "largest cylinder radius")
+    mover_speed_mps: float = param(1.0, "m/s", "U: every cylinder's ground speed, in a uniformly random direction")
+
+    def __post_init__(self) -> None:
+        positive("window_s", self.window_s), positive("mover_speed_mps", self.mover_speed_mps)
+        _check_poisson(self)
 
 
 def field_extent(p: Any) -> tuple[float, float, float]:
@@ -268,92 +348,14 @@ def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: 
     return _scenario(name, p, obstacles)
 
 
-# ------------------------------------------------------------------------------------------------- validation
-
-def _check(p: Any) -> None:
-    """Range rules per generator; types are checked by `make_params`."""
-    def positive(key: str) -> None:
-        if getattr(p, key) <= 0:
-            raise ValidationError(key, getattr(p, key), "must be > 0")
-
-    def non_negative(key: str) -> None:
-        if getattr(p, key) < 0:
-            raise ValidationError(key, getattr(p, key), "must be >= 0")
-
-    def ordered(lo: str, hi: str) -> None:
-        if getattr(p, lo) > getattr(p, hi):
-            raise ValidationError(lo, getattr(p, lo), f"must be <= {hi} = {getattr(p, hi)}")
-
-    def fraction(key: str) -> None:
-        if not 0.0 < getattr(p, key) < 1.0:
-            raise ValidationError(key, getattr(p, key), "must be a fraction strictly between 0 and 1")
-
-    positive("speed")
-    if isinstance(p, Course):
-        positive("length_m"), positive("goal_radius_m")
-        if p.length_m <= 2 * p.goal_radius_m:
-            raise ValidationError("length_m", p.length_m, f"must exceed 2 x goal_radius_m = {2 * p.goal_radius_m} m")
-    if isinstance(p, RandomField):
-        non_negative("density_per_km2")
-        positive("radius_min_m"), positive("half_width_m"), ordered("radius_min_m", "radius_max_m")
-        if p.clear_radius_m < Uav().radius:
-            raise ValidationError("clear_radius_m", p.clear_radius_m, f"must be >= the UAV radius {Uav().radius} m")
-        if p.clear_radius_m + p.radius_max_m >= min(p.half_width_m, p.length_m / 2.0) * 0.9:
-            raise ValidationError("clear_radius_m", p.clear_radius_m,
-                                  "clear_radius_m + radius_max_m must be < 0.9 x min(half_width_m, length_m / 2)")
-        if p.estimated_radius_m is not None:
-            positive("estimated_radius_m")
-        if p.density_per_km2 * p.length_m * 2 * p.half_width_m * 1e-6 > 2000:
-            raise ValidationError("density_per_km2", p.density_per_km2, "gives > 2000 expected obstacles")
-    if isinstance(p, PaperJitter):
-        if p.base not in ("single_obstacle", "two_obstacles", "size_error"):
-            raise unknown_choice("base", p.base, ("single_obstacle", "two_obstacles", "size_error"))
-        non_negative("position_jitter_m")
-        if not 0.0 <= p.radius_jitter < 0.5:
-            raise ValidationError("radius_jitter", p.radius_jitter, "must be in [0, 0.5)")
-        if p.position_jitter_m > 50.0:
-            raise ValidationError("position_jitter_m", p.position_jitter_m, "must be <= 50 m")
-    if isinstance(p, HeadOn) or isinstance(p, GoalBehind):
-        positive("radius_min_m"), ordered("radius_min_m", "radius_max_m"), non_negative("offset_max_m")
-    if isinstance(p, HeadOn):
-        fraction("at_min"), fraction("at_max"), ordered("at_min", "at_max")
-        if p.at_min * p.length_m <= p.radius_max_m + Uav().radius + 1.0 or \
-                (1 - p.at_max) * p.length_m <= p.radius_max_m + Uav().radius + 1.0:
-            raise ValidationError("at_min", p.at_min, "puts the obstacle on the start or the goal for this length_m")
-    if isinstance(p, Gap):
-        positive("gap_m"), positive("radius_m"), fraction("at"), non_negative("offset_max_m")
-        if min(p.at, 1 - p.at) * p.length_m <= p.radius_m + Uav().radius + 1.0:
-            raise ValidationError("at", p.at, "puts a post on the start or the goal for this length_m")
-    if isinstance(p, GoalBehind):
-        if p.standoff_m <= Uav().radius + p.goal_radius_m:
-            raise ValidationError("standoff_m", p.standoff_m, f"must exceed the UAV radius + goal_radius_m "
-                                  f"({Uav().radius + p.goal_radius_m} m)")
-        if p.length_m - p.standoff_m - 2 * p.radius_max_m <= Uav().radius + 1.0:
-            raise ValidationError("standoff_m", p.standoff_m, "puts the obstacle on the start for this length_m")
-    if isinstance(p, (BooleanField, MovingField)):
-        positive("goal_radius_m"), positive("radius_min_m"), ordered("radius_min_m", "radius_max_m")
-        non_negative("density_per_km2")
-        x0, x1, w = field_extent(p)
-        if p.density_per_km2 * 1e-6 * (x1 - x0) * 2 * w > 2000:
-            raise ValidationError("density_per_km2", p.density_per_km2, "gives > 2000 expected obstacles")
-    if isinstance(p, BooleanField):
-        positive("field_m")
-        if p.half_width_m < p.radius_max_m + UAV_RADIUS_M:
-            raise ValidationError("half_width_m", p.half_width_m, f"must be >= radius_max_m + the UAV radius "
-                                  f"= {p.radius_max_m + UAV_RADIUS_M} m (the field must cover every contact)")
-    if isinstance(p, MovingField):
-        positive("window_s"), positive("mover_speed_mps")
-    if isinstance(p, MovingCylinders):
-        if p.count != int(p.count) or not 1 <= p.count <= 20:
-            raise ValidationError("count", p.count, "must be a whole number from 1 to 20")
-        positive("radius_min_m"), ordered("radius_min_m", "radius_max_m")
-        positive("speed_min_mps"), ordered("speed_min_mps", "speed_max_mps")
-        if not 0.0 <= p.crossing_min_deg <= p.crossing_max_deg <= 180.0:
-            raise ValidationError("crossing_min_deg", p.crossing_min_deg,
-                                  "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180")
-        fraction("at_min"), fraction("at_max"), ordered("at_min", "at_max"), non_negative("miss_max_m")
-        if p.clear_radius_m < Uav().radius:
-            raise ValidationError("clear_radius_m", p.clear_radius_m, f"must be >= the UAV radius {Uav().radius} m")
+def _check_poisson(p: BooleanField | MovingField) -> None:
+    """The rules a Boolean and a moving field share (field_extent needs the others checked first)."""
+    positive("speed", p.speed), positive("goal_radius_m", p.goal_radius_m)
+    positive("radius_min_m", p.radius_min_m), ordered(p, "radius_min_m", "radius_max_m")
+    nonnegative("density_per_km2", p.density_per_km2)
+    x0, x1, w = field_extent(p)
+    if p.density_per_km2 * 1e-6 * (x1 - x0) * 2 * w > MAX_EXPECTED_OBSTACLES:
+        raise ValidationError("density_per_km2", p.density_per_km2, f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles")
 
 
 @dataclass(frozen=True)
@@ -388,45 +390,17 @@ def get_generator(kind: str) -> GeneratorKind:
 
 
 def make_params(kind: str, values: dict[str, Any], where: str = "params") -> Any:
-    """Strictly typed Params from a plain dict (TOML): unknown keys and wrong types name the field."""
-    g = get_generator(kind)
-    known = {f.name: f for f in fields(g.Params)}
-    typed: dict[str, Any] = {}
-    for key, value in values.items():
-        if key not in known:
-            raise unknown_key(where, key, known)
-        default = known[key].default
-        full = f"{where}.{key}"
-        if isinstance(default, str):
-            if not isinstance(value, str):
-                raise ValidationError(full, value, "must be a string")
-        elif default is None and value is None:
-            pass
-        else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValidationError(full, value, f"must be a finite number ({known[key].metadata['unit'] or '-'})")
-            value = float(value)
-        typed[key] = value
-    params = g.Params(**typed)
-    try:
-        _check(params)
-    except ValidationError as exc:
-        raise ValidationError(f"{where}.{exc.field}", exc.value, exc.allowed) from None
-    return params
+    """Strictly typed and checked Params from a plain dict (TOML): errors name the field (`params.speed`)."""
+    return from_mapping(get_generator(kind).Params, values, where)
 
 
 def listing() -> str:
     lines = ["generators (parameters: name = default [unit] meaning):"]
     for g in GENERATORS.values():
-        lines.append(f"  {g.name:<14} {g.summary}")
-        for f in fields(g.Params):
-            unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
-            lines.append(f"      {f.name} = {f.default}{unit} {f.metadata['doc']}".rstrip())
+        lines.append(f"  {g.name:<18}{g.summary}")
+        lines += params_listing(g.Params)
     return "\n".join(lines)
 
-
-def params_dict(params: Any) -> dict[str, Any]:
-    return {f.name: getattr(params, f.name) for f in fields(params)}
 
 
 def generate(kind: str, params: Any, seed: int, name: str | None = None) -> Scenario:

@@ -72,18 +72,21 @@ def render(results: Results, markdown: bool) -> str:
     else:
         widths = [max(len(row[i]) for row in [header, *body]) for i in range(len(header))]
         lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [header, *body]]
+    notes: list[str] = []
     by_number = {(PAPER_SCENARIO[s], law): m for (s, law), m in results.items()}
     er1, er3 = by_number.get((1, "expansion_rate")), by_number.get((3, "expansion_rate"))
     if er1 and er3:
         same = er1.obstacles[0].min_distance_m == er3.obstacles[0].min_distance_m
-        lines.append(f"Size error leaves expansion rate unchanged (paper: 'the same as scenario 1'): "
+        notes.append(f"Size error leaves expansion rate unchanged (paper: 'the same as scenario 1'): "
                      f"{'yes, identical' if same else 'NO'} ({er3.obstacles[0].min_distance_m:.2f} m vs "
                      f"{er1.obstacles[0].min_distance_m:.2f} m).")
     for key, paper_deg in PAPER_MAX_HEADING_DEG.items():
         if key in by_number:
-            lines.append(f"Max heading deviation, {key[1]} in scenario {key[0]}: paper about {paper_deg:.0f} deg, "
+            notes.append(f"Max heading deviation, {key[1]} in scenario {key[0]}: paper about {paper_deg:.0f} deg, "
                          f"measured {by_number[key].max_heading_deviation_deg:.1f} deg.")
-    return "\n".join(lines)
+    if markdown:   # a note right under a table would render as one more table row
+        return "\n\n".join(["\n".join(lines), *notes])
+    return "\n".join([*lines, *notes])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

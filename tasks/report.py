@@ -85,7 +85,7 @@ def plot_figure(number: int, record, law: str, path: Path) -> Path:
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_title(f"Fig. {number}(a) {CAPTIONS[number]}: {m.outcome}")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="best", fontsize=8)   # never over the goal or the path
     top = fig.add_subplot(2, 2, 2)
     top.plot(record.time, np.degrees(record.heading), color="m")
     top.set_ylabel("heading (deg)")

@@ -17,16 +17,16 @@ from dataclasses import fields, replace
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 
-from controllers.registry import (DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, params_as_dict,
-                                  parse_params)
-from tasks import overrides
-from tasks.registry import DESCRIPTIONS, GALLERY, LEARNING, TASKS, get_task
+from controllers.registry import (DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, parse_params)
+from tasks import disturbed, moving, overrides
+from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from tasks.cli import Parser, check_writable_dir, guarded
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
 from uav_mj.expansion import ESTIMATORS
 from uav_mj.metrics import NEAR_MISS_M
+from uav_mj.params import as_dict, listing as params_listing
 from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
 
 RECORD_RATE_HZ = 2.0   # uav_mj.recording.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
@@ -80,21 +80,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def listing() -> str:
-    lines = ["tasks:"]
-    lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in TASKS]
-    lines.append("disturbance gallery (tasks too):")
-    lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in GALLERY]
-    lines.append("short tasks for learning (tasks too; docs/rl.md):")
-    lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in LEARNING]
+    names = [*ALL_TASKS, *LAWS]
+    width = max(map(len, names)) + 2
+
+    def rows(title: str, tasks: Iterable[str]) -> list[str]:
+        return [title] + [f"  {name:<{width}}{DESCRIPTIONS.get(name, '')}" for name in tasks]
+
+    lines = rows("tasks:", TASKS)
+    lines += rows("disturbance gallery (tasks too):", [s.name for s in disturbed.GALLERY])
+    lines += rows("moving cylinders (tasks too; docs/moving.md):", [s.name for s in moving.GALLERY])
+    lines += rows("short tasks for learning (tasks too; docs/rl.md):", LEARNING)
     lines.append("controllers (parameters: name = default [unit] meaning):")
     for law in LAWS.values():
-        lines.append(f"  {law.name:<18} {law.summary}")
+        lines.append(f"  {law.name:<{width}}{law.summary}")
         if law.privileged:
             lines.append(f"      ({PRIVILEGED_NOTE}: an upper bound, not a vision law)")
-        for f in fields(law.Params):
-            unit = f" [{f.metadata['unit']}]" if f.metadata["unit"] else ""
-            choices = f" (one of {', '.join(f.metadata['choices'])})" if f.metadata["choices"] else ""
-            lines.append(f"      {f.name} = {f.default}{unit} {f.metadata['doc']}{choices}")
+        lines += params_listing(law.Params)
     return "\n".join(lines)
 
 
@@ -169,7 +170,7 @@ def params_for(laws: Sequence[Law], assignments: Sequence[str]) -> list[Any]:
         takers = [j for j, law in enumerate(laws) if name in {f.name for f in fields(law.Params)}]
         if not takers:   # let the first law report it: malformed or unknown, in the usual words
             parse_params(laws[0], [item])
-            raise ValidationError(f"param {name}", item, "a parameter of none of " + ", ".join(l.name for l in laws))
+            raise ValidationError(f"param.{name}", item, "a parameter of none of " + ", ".join(l.name for l in laws))
         for j in takers:
             own[j].append(item)
     return [parse_params(law, items) for law, items in zip(laws, own)]
@@ -220,7 +221,7 @@ def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws
     if not args.no_record:
         from uav_mj.recording import Run, save_comparison
 
-        runs = [Run(r, law.name, params_as_dict(p), param_units(law), params_as_dict(law.Params()))
+        runs = [Run(r, law.name, law.as_flown(p, scenario), param_units(law), as_dict(law.Params()))
                 for r, law, p in zip(records, laws, param_sets)]
         try:
             recording_path = str(save_comparison(runs, args.out / f"{task_name}_compare_{stamp}.rrd",
@@ -230,7 +231,7 @@ def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws
             status = 1
     written = []
     for record, law, params in zip(records, laws, param_sets):
-        data = summary(task_name, law.name, params_as_dict(params), evaluate(record, near_miss_m=args.near_miss_m),
+        data = summary(task_name, law.name, law.as_flown(params, scenario), evaluate(record, near_miss_m=args.near_miss_m),
                        recording_path, record.scenario, record.error, privileged=law.privileged)
         data["compared_with"] = [other.name for other in laws if other is not law]
         written.append((data, write_json(data, args.out / f"{task_name}_{law.name}_{stamp}.json")))
@@ -348,19 +349,19 @@ def _main(argv: Sequence[str] | None) -> int:
         if bar is not None:
             bar.close()
 
-    params_dict = params_as_dict(params)
+    law_params = law.as_flown(params, scenario)
     recording_path, status = None, 0
     if not args.no_record:
         from uav_mj.recording import save_recording
 
         try:
             recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.label,
-                                                params=params_dict, rate_hz=rate_hz, units=param_units(law)))
+                                                params=law_params, rate_hz=rate_hz, units=param_units(law)))
         except (OSError, RuntimeError) as exc:  # keep the flown episode: the summary is still written
             print(f"error: the recording could not be written: {exc}", file=sys.stderr)
             status = 1
     try:
-        data = summary(task_name, law.name, params_dict, evaluate(record, near_miss_m=args.near_miss_m),
+        data = summary(task_name, law.name, law_params, evaluate(record, near_miss_m=args.near_miss_m),
                        recording_path, record.scenario, record.error, privileged=law.privileged)
         summary_path = write_json(data, args.summary or args.out / f"{stem}.json")
     except KeyboardInterrupt:  # each file is written atomically; an interrupted run leaves neither, not one of two

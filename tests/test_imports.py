@@ -2,6 +2,9 @@
 
     tasks -> controllers -> uav_mj,  tasks -> uav_mj
     uav_mj never imports controllers or tasks; controllers never import mujoco, dm_control or tasks.
+
+The one exception is the public facade `uav_mj.api` (`uav_mj.fly`), which resolves law and task names: it may
+import controllers and tasks, only inside its functions, so importing uav_mj never loads them.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+FACADE = ROOT / "uav_mj" / "api.py"
 FORBIDDEN = {
     "uav_mj": {"controllers", "tasks"},
     "controllers": {"mujoco", "dm_control", "tasks"},
@@ -53,6 +57,8 @@ def python_files(package: str) -> list[Path]:
 def test_package_never_imports_against_the_flow(package):
     violations = []
     for path in python_files(package):
+        if path == FACADE:
+            continue
         bad = imported_roots(path.read_text(encoding="utf-8"), package) & FORBIDDEN[package]
         violations += [f"{path.relative_to(ROOT)} imports {name}" for name in sorted(bad)]
     assert not violations, "\n".join(violations)
@@ -91,3 +97,15 @@ def test_tasks_may_import_both():
     roots = set().union(*(imported_roots(p.read_text(encoding="utf-8"), "controllers")
                           for p in python_files("controllers")))
     assert "uav_mj" in roots
+
+
+def test_the_facade_reaches_up_only_inside_functions():
+    """uav_mj.api's module level imports only uav_mj (and the standard library); `import uav_mj` loads no law."""
+    tree = ast.parse(FACADE.read_text(encoding="utf-8"))
+    top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+    assert not imported_roots(ast.unparse(ast.Module(body=top, type_ignores=[])), "uav_mj") & {"controllers", "tasks"}
+    assert {"controllers", "tasks"} <= imported_roots(FACADE.read_text(encoding="utf-8"), "uav_mj")
+    code = ("import sys, uav_mj, uav_mj.api\n"
+            "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in ('controllers', 'tasks', 'mujoco'))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"import uav_mj pulled in: {out.stdout.strip()}"

@@ -26,7 +26,8 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from controllers.registry import LAWS, params_as_dict
+from controllers.registry import LAWS
+from uav_mj.params import as_dict
 from tasks.paper import two_obstacles
 from uav_mj import recording
 from uav_mj.env import make_environment
@@ -110,7 +111,7 @@ def _save(record: EpisodeRecord, path: Path, rate_hz: float | None = recording.R
     with warnings.catch_warnings():
         warnings.simplefilter("error")   # any rerun warning (bad data dropped silently) fails the test
         return save_recording(record, path, controller=kwargs.pop("controller", LAW.name),
-                              params=kwargs.pop("params", params_as_dict(PARAMS)), rate_hz=rate_hz, **kwargs)
+                              params=kwargs.pop("params", as_dict(PARAMS)), rate_hz=rate_hz, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -582,7 +583,7 @@ def test_non_potential_agent_has_no_damping_series(tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Run], Path]:
     runs = [Run(run_episode(make_environment(SCENE, law.policy(law.Params()))), law.name,
-                params_as_dict(law.Params()), defaults=params_as_dict(law.Params())) for law in LAWS.values()]
+                as_dict(law.Params()), defaults=as_dict(law.Params())) for law in LAWS.values()]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         path = save_comparison(runs, tmp_path_factory.mktemp("cmp") / "compare.rrd")

@@ -60,6 +60,11 @@ class EpisodeMetrics:
     time_at_limit_s: float            # time commanding at the actuator limit (|applied| = max_yaw_accel)
     law_time_per_decision_s: float | None   # wall time of the law per control step (measured, not reproducible)
 
+    @property
+    def min_clearance_m(self) -> float:
+        """The smallest surface clearance to any obstacle (nan without obstacles)."""
+        return min((o.min_clearance_m for o in self.obstacles), default=math.nan)
+
 
 def perception(record: EpisodeRecord, i: int) -> Perception:
     rows = record.sensed & record.visible[:, i]

@@ -9,46 +9,42 @@ Validation lives in `Scenario.__post_init__`, the one place that knows each fiel
 from __future__ import annotations
 
 import math
-import re
-import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from uav_mj.errors import InputError, ValidationError, unknown_choice, unknown_key
+from uav_mj.errors import ValidationError, unknown_choice, unknown_key
 from uav_mj.expansion import ESTIMATORS
+from uav_mj.params import (NAME_PATTERN, from_mapping, integer, mat2, name, name_from_file, nonnegative, number,
+                           param, positive, read_toml, vec2, whole_multiple)
 
 Vec2 = tuple[float, float]
 
 
-def _f(default: Any, unit: str, doc: str, kind: str = "float") -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc, "kind": kind})
-
-
 @dataclass(frozen=True)
 class Uav:
-    start: Vec2 = _f((0.0, 0.0), "m", "start position (x east, y north)", "vec2")
-    heading_deg: float = _f(0.0, "deg", "initial heading, counter-clockwise from east")
-    speed: float = _f(0.9, "m/s", "airspeed held by the servos (paper Table 2: 0.9)")
-    radius: float = _f(5.0, "m", "body size: collision when centre distance <= obstacle radius + this")
-    safety_radius: float = _f(15.0, "m", "safety zone: violated when clearance to an obstacle surface < this")
+    start: Vec2 = param((0.0, 0.0), "m", "start position (x east, y north)", kind="vec2")
+    heading_deg: float = param(0.0, "deg", "initial heading, counter-clockwise from east")
+    speed: float = param(0.9, "m/s", "airspeed held by the servos (paper Table 2: 0.9)")
+    radius: float = param(5.0, "m", "body size: collision when centre distance <= obstacle radius + this")
+    safety_radius: float = param(15.0, "m", "safety zone: violated when clearance to an obstacle surface < this")
 
 
 @dataclass(frozen=True)
 class Goal:
-    position: Vec2 = _f(None, "m", "waypoint position (required)", "vec2")
-    radius: float = _f(1.0, "m", "goal reached when the UAV centre is within this distance")
+    position: Vec2 = param(None, "m", "waypoint position (required)", kind="vec2")
+    radius: float = param(1.0, "m", "goal reached when the UAV centre is within this distance")
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    position: Vec2 = _f(None, "m", "cylinder axis position (required)", "vec2")
-    radius: float = _f(None, "m", "true cylinder radius (required)")
-    estimated_radius: float | None = _f(None, "m", "size prior given to size-dependent laws (default: true radius)",
-                                        "float?")
-    name: str | None = _f(None, "", "name in outputs (default obstacle_<n>, 1-based)", "str?")
-    velocity: Vec2 = _f((0.0, 0.0), "m/s", "constant ground velocity [east, north]: the axis is at position + "
-                                           "velocity x t (default: standing)", "vec2")
+    position: Vec2 = param(None, "m", "cylinder axis position (required)", kind="vec2")
+    radius: float = param(None, "m", "true cylinder radius (required)", kind="float")
+    estimated_radius: float | None = param(None, "m", "size prior given to size-dependent laws (default: true radius)",
+                                        kind="float")
+    name: str | None = param(None, "", "name in outputs (default obstacle_<n>, 1-based)", kind="str")
+    velocity: Vec2 = param((0.0, 0.0), "m/s", "constant ground velocity [east, north]: the axis is at position + "
+                                           "velocity x t (default: standing)", kind="vec2")
 
     @property
     def assumed_radius(self) -> float:
@@ -68,30 +64,30 @@ MAX_RESOLUTION = 2048
 
 @dataclass(frozen=True)
 class SensorSpec:
-    range: float = _f(1500.0, "m", "detection range: visible when centre distance <= range")
-    slots: int | None = _f(None, "", "observation slots for obstacles (default: number of obstacles)", "int?")
+    range: float = param(1500.0, "m", "detection range: visible when centre distance <= range")
+    slots: int | None = param(None, "", "observation slots for obstacles (default: number of obstacles)", kind="int")
     # Sensor errors (all off by default; noise and dropout draw from their own seeded streams, randomness.py).
-    bearing_noise_deg: float = _f(0.0, "deg", "std of Gaussian noise added to each measured bearing")
-    bearing_bias_deg: float = _f(0.0, "deg", "constant offset added to each measured bearing")
-    width_noise_deg: float = _f(0.0, "deg", "std of Gaussian noise added to each measured width (clipped at 0)")
-    width_bias_deg: float = _f(0.0, "deg", "constant offset added to each measured width (clipped at 0)")
-    latency_s: float = _f(0.0, "s", "measurement age; a whole multiple of sim.control_period_s")
-    dropout_prob: float = _f(0.0, "", "probability that a visible obstacle is missed in a frame, in [0, 1)")
-    size_prior_error_rel: float = _f(0.0, "", "relative error of every size prior: r_hat x (1 + this), > -1")
+    bearing_noise_deg: float = param(0.0, "deg", "std of Gaussian noise added to each measured bearing")
+    bearing_bias_deg: float = param(0.0, "deg", "constant offset added to each measured bearing")
+    width_noise_deg: float = param(0.0, "deg", "std of Gaussian noise added to each measured width (clipped at 0)")
+    width_bias_deg: float = param(0.0, "deg", "constant offset added to each measured width (clipped at 0)")
+    latency_s: float = param(0.0, "s", "measurement age; a whole multiple of sim.control_period_s")
+    dropout_prob: float = param(0.0, "", "probability that a visible obstacle is missed in a frame, in [0, 1)")
+    size_prior_error_rel: float = param(0.0, "", "relative error of every size prior: r_hat x (1 + this), > -1")
     # The camera (issue 3): the ideal geometric one, or widths and bearings measured from rendered images.
-    mode: str = _f("geometric", "", "geometric (exact widths) or rendered (a cubemap of MuJoCo cameras)", "str")
-    resolution: int = _f(256, "px", "rendered: pixels per cubemap face side (even)", "int")
-    faces: int = _f(4, "", "rendered: 4 horizon faces or 6 for the full sphere", "int")
-    rate_hz: float | None = _f(None, "Hz", "frames per second (default: every control step for geometric, "
+    mode: str = param("geometric", "", "geometric (exact widths) or rendered (a cubemap of MuJoCo cameras)", kind="str")
+    resolution: int = param(256, "px", "rendered: pixels per cubemap face side (even)", kind="int")
+    faces: int = param(4, "", "rendered: 4 horizon faces or 6 for the full sphere", kind="int")
+    rate_hz: float | None = param(None, "Hz", "frames per second (default: every control step for geometric, "
                                            f"{RENDERED_RATE_HZ:g} Hz for rendered); control period x rate <= 1, "
-                                           "its inverse a whole number", "float?")
-    estimator: str | None = _f(None, "", "expansion-rate estimator: finite_difference, least_squares, kalman "
+                                           "its inverse a whole number", kind="float")
+    estimator: str | None = param(None, "", "expansion-rate estimator: finite_difference, least_squares, kalman "
                                          "(default: finite_difference for geometric, least_squares for rendered)",
-                               "str?")
-    estimator_window_s: float = _f(10.0, "s", "least_squares: fit window")
-    estimator_process_noise: float = _f(1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise")
-    estimator_width_noise_rad: float | None = _f(None, "rad", "kalman: width measurement noise (default: 1/resolution "
-                                                              "for rendered, 1e-4 for geometric)", "float?")
+                               kind="str")
+    estimator_window_s: float = param(10.0, "s", "least_squares: fit window")
+    estimator_process_noise: float = param(1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise")
+    estimator_width_noise_rad: float | None = param(None, "rad", "kalman: width measurement noise (default: 1/resolution "
+                                                              "for rendered, 1e-4 for geometric)", kind="float")
 
     @property
     def rendered(self) -> bool:
@@ -121,12 +117,12 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class Actuator:
-    max_yaw_accel: float = _f(10.0, "rad/s^2", "yaw angular-acceleration limit (actuator ctrlrange)")
-    lag_s: float = _f(0.0, "s", "first-order lag of the yaw acceleration (MuJoCo filterexact); 0 = none")
-    delay_s: float = _f(0.0, "s", "pure delay of the yaw command (MuJoCo actuator delay); whole multiple of "
+    max_yaw_accel: float = param(10.0, "rad/s^2", "yaw angular-acceleration limit (actuator ctrlrange)")
+    lag_s: float = param(0.0, "s", "first-order lag of the yaw acceleration (MuJoCo filterexact); 0 = none")
+    delay_s: float = param(0.0, "s", "pure delay of the yaw command (MuJoCo actuator delay); whole multiple of "
                                   "sim.timestep_s; 0 = none")
-    max_bank_deg: float | None = _f(None, "deg", "coordinated-turn limit |psi_dot| <= g tan(bank) / airspeed; "
-                                                 "default none", "float?")
+    max_bank_deg: float | None = param(None, "deg", "coordinated-turn limit |psi_dot| <= g tan(bank) / airspeed; "
+                                                 "default none", kind="float")
 
 
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe", "custom")
@@ -135,22 +131,23 @@ GUST_SHAPES = ("one_minus_cos", "step", "ramp")
 
 @dataclass(frozen=True)
 class Gust:
-    start_s: float = _f(None, "s", "gust onset time (required)")
-    duration_s: float = _f(None, "s", "gust length (required): 1-cos pulse length, step length or ramp rise time")
-    amplitude: Vec2 = _f(None, "m/s", "peak gust velocity [east, north] (required)", "vec2")
-    shape: str = _f("one_minus_cos", "", "one_minus_cos | step | ramp (ramp holds its amplitude afterwards)", "str")
+    start_s: float = param(None, "s", "gust onset time (required)", kind="float")
+    duration_s: float = param(None, "s", "gust length (required): 1-cos pulse length, step length or ramp rise time",
+                              kind="float")
+    amplitude: Vec2 = param(None, "m/s", "peak gust velocity [east, north] (required)", kind="vec2")
+    shape: str = param("one_minus_cos", "", "one_minus_cos | step | ramp (ramp holds its amplitude afterwards)", kind="str")
 
 
 @dataclass(frozen=True)
 class Wind:
-    mean: Vec2 = _f((0.0, 0.0), "m/s", "constant wind [east, north]", "vec2")
-    turbulence: str = _f("none", "", "Dryden MIL-F-8785C level: none | light | moderate | severe | custom", "str")
-    altitude_m: float = _f(100.0, "m", "altitude for the low-altitude Dryden scales, in (0, 304.8]")
-    sigma_mps: Vec2 | None = _f(None, "m/s", "custom turbulence only: [sigma_u, sigma_v]", "vec2?")
-    length_m: Vec2 | None = _f(None, "m", "custom turbulence only: [L_u, L_v]", "vec2?")
-    shear_per_s: tuple[Vec2, Vec2] | None = _f(None, "1/s", "linear shear: wind += G @ position, "
-                                                            "G = [[dWe/dx, dWe/dy], [dWn/dx, dWn/dy]]", "mat2?")
-    gusts: tuple[Gust, ...] = _f((), "", "scheduled discrete gusts ([[wind.gusts]])", "gusts")
+    mean: Vec2 = param((0.0, 0.0), "m/s", "constant wind [east, north]", kind="vec2")
+    turbulence: str = param("none", "", "Dryden MIL-F-8785C level: none | light | moderate | severe | custom", kind="str")
+    altitude_m: float = param(100.0, "m", "altitude for the low-altitude Dryden scales, in (0, 304.8]")
+    sigma_mps: Vec2 | None = param(None, "m/s", "custom turbulence only: [sigma_u, sigma_v]", kind="vec2")
+    length_m: Vec2 | None = param(None, "m", "custom turbulence only: [L_u, L_v]", kind="vec2")
+    shear_per_s: tuple[Vec2, Vec2] | None = param(None, "1/s", "linear shear: wind += G @ position, "
+                                                            "G = [[dWe/dx, dWe/dy], [dWn/dx, dWn/dy]]", kind="mat2")
+    gusts: tuple[Gust, ...] = param((), "", "scheduled discrete gusts ([[wind.gusts]])", kind=Gust, many=True)
 
     @property
     def active(self) -> bool:
@@ -160,12 +157,11 @@ class Wind:
 
 @dataclass(frozen=True)
 class Sim:
-    timestep_s: float = _f(0.01, "s", "MuJoCo physics timestep")
-    control_period_s: float = _f(0.05, "s", "sensor and steering period; a whole multiple of timestep_s")
-    time_limit_s: float | None = _f(None, "s", "episode time limit (default: 3 x straight-line time)", "float?")
+    timestep_s: float = param(0.01, "s", "MuJoCo physics timestep")
+    control_period_s: float = param(0.05, "s", "sensor and steering period; a whole multiple of timestep_s")
+    time_limit_s: float | None = param(None, "s", "episode time limit (default: 3 x straight-line time)", kind="float")
 
 
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 @dataclass(frozen=True)
@@ -214,71 +210,31 @@ class Scenario:
 
 # ---------------------------------------------------------------------------------------------------- validation
 
-def _number(where: str, value: object, unit: str = "") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValidationError(where, value, f"must be a number{f' ({unit})' if unit else ''}")
-    if not math.isfinite(value):
-        raise ValidationError(where, value, "must be finite")
-    return float(value)
-
-
-def _positive(where: str, value: object, unit: str = "") -> float:
-    x = _number(where, value, unit)
-    if x <= 0.0:
-        raise ValidationError(where, value, f"must be > 0{f' {unit}' if unit else ''}")
-    return x
-
-
-def _vec2(where: str, value: object, unit: str = "m") -> Vec2:
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ValidationError(where, value, f"must be two finite numbers [x, y] in {unit}")
-    return (_number(f"{where}[0]", value[0], unit), _number(f"{where}[1]", value[1], unit))
-
-
-def _nonnegative(where: str, value: object, unit: str = "") -> float:
-    x = _number(where, value, unit)
-    if x < 0.0:
-        raise ValidationError(where, value, f"must be >= 0{f' {unit}' if unit else ''}")
-    return x
-
-
-def _multiple_of(where: str, value: float, base: float, base_name: str) -> None:
-    k = value / base
-    if value != 0.0 and (k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-9 * k):
-        raise ValidationError(where, value, f"must be 0 or a whole multiple of {base_name} = {base} s")
-
-
-def _name(where: str, value: object) -> str:
-    if not isinstance(value, str) or not NAME_PATTERN.match(value):
-        raise ValidationError(where, value, "must be a non-empty name of letters, digits, '_', '.', '-'")
-    return value
-
-
 def _validate(s: Scenario) -> None:
-    _name("name", s.name)
+    name("name", s.name)
     u = s.uav
-    _vec2("uav.start", u.start)
-    _number("uav.heading_deg", u.heading_deg, "deg")
-    _positive("uav.speed", u.speed, "m/s")
-    _positive("uav.radius", u.radius, "m")
-    _positive("uav.safety_radius", u.safety_radius, "m")
+    vec2("uav.start", u.start)
+    number("uav.heading_deg", u.heading_deg, "deg")
+    positive("uav.speed", u.speed, "m/s")
+    positive("uav.radius", u.radius, "m")
+    positive("uav.safety_radius", u.safety_radius, "m")
     if u.safety_radius < u.radius:
         raise ValidationError("uav.safety_radius", u.safety_radius, f"must be >= uav.radius = {u.radius} m")
     if s.goal.position is None:
         raise ValidationError("goal.position", None, "required: [goal] position = [x, y] in m")
-    _vec2("goal.position", s.goal.position)
-    _positive("goal.radius", s.goal.radius, "m")
+    vec2("goal.position", s.goal.position)
+    positive("goal.radius", s.goal.radius, "m")
     if s.straight_line_m <= s.goal.radius:
         raise ValidationError("goal.position", list(s.goal.position),
                               f"must be farther than goal.radius = {s.goal.radius} m from uav.start")
-    _positive("sensor.range", s.sensor.range, "m")
+    positive("sensor.range", s.sensor.range, "m")
     if s.sensor.slots is not None:
         if isinstance(s.sensor.slots, bool) or not isinstance(s.sensor.slots, int):
             raise ValidationError("sensor.slots", s.sensor.slots, "must be an integer")
         if s.sensor.slots < max(1, len(s.obstacles)):
             raise ValidationError("sensor.slots", s.sensor.slots,
                                   f"must be >= the number of obstacles ({len(s.obstacles)}) and >= 1")
-    _positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
+    positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
     _validate_sim(s.sim)
     _validate_disturbances(s)
     _validate_camera(s.sensor, s.sim.control_period_s)
@@ -289,12 +245,12 @@ def _validate(s: Scenario) -> None:
             raise ValidationError(f"{where}.position", None, "required: position = [x, y] in m")
         if o.radius is None:
             raise ValidationError(f"{where}.radius", None, "required: radius in m")
-        _vec2(f"{where}.position", o.position)
-        _vec2(f"{where}.velocity", o.velocity, "m/s")
-        _positive(f"{where}.radius", o.radius, "m")
+        vec2(f"{where}.position", o.position)
+        vec2(f"{where}.velocity", o.velocity, "m/s")
+        positive(f"{where}.radius", o.radius, "m")
         if o.estimated_radius is not None:
-            _positive(f"{where}.estimated_radius", o.estimated_radius, "m")
-        _name(f"{where}.name", o.name)
+            positive(f"{where}.estimated_radius", o.estimated_radius, "m")
+        name(f"{where}.name", o.name)
         if o.name in seen:
             raise ValidationError(f"{where}.name", o.name, "must be unique among obstacles")
         seen.add(o.name)
@@ -320,7 +276,7 @@ def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
     if isinstance(c.faces, bool) or c.faces not in FACES:
         raise ValidationError("sensor.faces", c.faces, "must be one of: 4, 6")
     if c.rate_hz is not None:
-        rate = _positive("sensor.rate_hz", c.rate_hz, "Hz")
+        rate = positive("sensor.rate_hz", c.rate_hz, "Hz")
         k = 1.0 / (rate * control_period_s)
         if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-6 * k:
             raise ValidationError("sensor.rate_hz", c.rate_hz,
@@ -328,47 +284,47 @@ def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
                                   f"(sim.control_period_s = {control_period_s} s)")
     if c.estimator is not None and c.estimator not in ESTIMATORS:
         raise unknown_choice("sensor.estimator", c.estimator, ESTIMATORS)
-    _positive("sensor.estimator_window_s", c.estimator_window_s, "s")
-    _positive("sensor.estimator_process_noise", c.estimator_process_noise, "rad^2/s^3")
+    positive("sensor.estimator_window_s", c.estimator_window_s, "s")
+    positive("sensor.estimator_process_noise", c.estimator_process_noise, "rad^2/s^3")
     if c.estimator_width_noise_rad is not None:
-        _positive("sensor.estimator_width_noise_rad", c.estimator_width_noise_rad, "rad")
+        positive("sensor.estimator_width_noise_rad", c.estimator_width_noise_rad, "rad")
 
 
 def _validate_sim(sim: Sim) -> None:
-    dt = _positive("sim.timestep_s", sim.timestep_s, "s")
-    period = _positive("sim.control_period_s", sim.control_period_s, "s")
+    dt = positive("sim.timestep_s", sim.timestep_s, "s")
+    period = positive("sim.control_period_s", sim.control_period_s, "s")
     k = period / dt
     if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-9 * k:
         raise ValidationError("sim.control_period_s", sim.control_period_s,
                               f"must be a whole multiple (>= 1) of sim.timestep_s = {dt} s")
     if sim.time_limit_s is not None:
-        _positive("sim.time_limit_s", sim.time_limit_s, "s")
+        positive("sim.time_limit_s", sim.time_limit_s, "s")
 
 
 def _validate_disturbances(s: Scenario) -> None:
     if isinstance(s.seed, bool) or not isinstance(s.seed, int) or s.seed < 0:
         raise ValidationError("seed", s.seed, "must be an integer >= 0")
     a, sen, dt = s.actuator, s.sensor, s.sim.timestep_s
-    _nonnegative("actuator.lag_s", a.lag_s, "s")
-    _multiple_of("actuator.delay_s", _nonnegative("actuator.delay_s", a.delay_s, "s"), dt, "sim.timestep_s")
-    if a.max_bank_deg is not None and not 0.0 < _number("actuator.max_bank_deg", a.max_bank_deg, "deg") < 90.0:
+    nonnegative("actuator.lag_s", a.lag_s, "s")
+    whole_multiple("actuator.delay_s", nonnegative("actuator.delay_s", a.delay_s, "s"), dt, "sim.timestep_s")
+    if a.max_bank_deg is not None and not 0.0 < number("actuator.max_bank_deg", a.max_bank_deg, "deg") < 90.0:
         raise ValidationError("actuator.max_bank_deg", a.max_bank_deg, "must be in (0, 90) deg")
     for key in ("bearing_noise_deg", "width_noise_deg"):
-        _nonnegative(f"sensor.{key}", getattr(sen, key), "deg")
+        nonnegative(f"sensor.{key}", getattr(sen, key), "deg")
     for key in ("bearing_bias_deg", "width_bias_deg"):
-        _number(f"sensor.{key}", getattr(sen, key), "deg")
-    _multiple_of("sensor.latency_s", _nonnegative("sensor.latency_s", sen.latency_s, "s"),
+        number(f"sensor.{key}", getattr(sen, key), "deg")
+    whole_multiple("sensor.latency_s", nonnegative("sensor.latency_s", sen.latency_s, "s"),
                  s.sim.control_period_s, "sim.control_period_s")
-    if not 0.0 <= _number("sensor.dropout_prob", sen.dropout_prob) < 1.0:
+    if not 0.0 <= number("sensor.dropout_prob", sen.dropout_prob) < 1.0:
         raise ValidationError("sensor.dropout_prob", sen.dropout_prob, "must be in [0, 1)")
-    if _number("sensor.size_prior_error_rel", sen.size_prior_error_rel) <= -1.0:
+    if number("sensor.size_prior_error_rel", sen.size_prior_error_rel) <= -1.0:
         raise ValidationError("sensor.size_prior_error_rel", sen.size_prior_error_rel,
                               "must be > -1 (the size prior must stay positive)")
     w = s.wind
-    _vec2("wind.mean", w.mean, "m/s")
+    vec2("wind.mean", w.mean, "m/s")
     if w.turbulence not in TURBULENCE_LEVELS:
         raise ValidationError("wind.turbulence", w.turbulence, "must be one of: " + ", ".join(TURBULENCE_LEVELS))
-    altitude = _positive("wind.altitude_m", w.altitude_m, "m")
+    altitude = positive("wind.altitude_m", w.altitude_m, "m")
     if altitude > 304.8:
         raise ValidationError("wind.altitude_m", w.altitude_m, "must be <= 304.8 m (1000 ft, the low-altitude model)")
     custom = w.turbulence == "custom"
@@ -379,69 +335,27 @@ def _validate_disturbances(s: Scenario) -> None:
         if not custom and value is not None:
             raise ValidationError(f"wind.{key}", list(value), "only allowed when wind.turbulence = 'custom'")
     if custom:
-        for i, x in enumerate(_vec2("wind.sigma_mps", w.sigma_mps, "m/s")):
-            _positive(f"wind.sigma_mps[{i}]", x, "m/s")
-        for i, x in enumerate(_vec2("wind.length_m", w.length_m, "m")):
-            _positive(f"wind.length_m[{i}]", x, "m")
+        for i, x in enumerate(vec2("wind.sigma_mps", w.sigma_mps, "m/s")):
+            positive(f"wind.sigma_mps[{i}]", x, "m/s")
+        for i, x in enumerate(vec2("wind.length_m", w.length_m, "m")):
+            positive(f"wind.length_m[{i}]", x, "m")
     if w.shear_per_s is not None:
-        _mat2("wind.shear_per_s", w.shear_per_s)
+        mat2("wind.shear_per_s", w.shear_per_s, "1/s")
     for i, g in enumerate(w.gusts):
         where = f"wind.gusts[{i}]"
         for key in ("start_s", "duration_s", "amplitude"):
             if getattr(g, key) is None:
                 raise ValidationError(f"{where}.{key}", None, "required: start_s, duration_s (s), amplitude [m/s]")
-        _nonnegative(f"{where}.start_s", g.start_s, "s")
-        _positive(f"{where}.duration_s", g.duration_s, "s")
-        _vec2(f"{where}.amplitude", g.amplitude, "m/s")
+        nonnegative(f"{where}.start_s", g.start_s, "s")
+        positive(f"{where}.duration_s", g.duration_s, "s")
+        vec2(f"{where}.amplitude", g.amplitude, "m/s")
         if g.shape not in GUST_SHAPES:
             raise ValidationError(f"{where}.shape", g.shape, "must be one of: " + ", ".join(GUST_SHAPES))
-
-
-def _mat2(where: str, value: object) -> tuple[Vec2, Vec2]:
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ValidationError(where, value, "must be a 2x2 matrix [[a, b], [c, d]] in 1/s")
-    return (_vec2(f"{where}[0]", value[0], "1/s"), _vec2(f"{where}[1]", value[1], "1/s"))
 
 
 # ---------------------------------------------------------------------------------------------------- TOML
 
 _SECTIONS = {"uav": Uav, "goal": Goal, "sensor": SensorSpec, "actuator": Actuator, "sim": Sim, "wind": Wind}
-
-
-def _typed(where: str, kind: str, value: object, unit: str = "m") -> object:
-    """Convert a TOML value by the field's declared kind; ranges are checked later by `_validate`."""
-    if kind.endswith("?"):
-        kind = kind[:-1]
-    if kind == "float":
-        return _number(where, value)
-    if kind == "vec2":
-        return _vec2(where, value, unit or "m")
-    if kind == "mat2":
-        return _mat2(where, value)
-    if kind == "gusts":
-        if not isinstance(value, list):
-            raise ValidationError(where, value, "must be an array of tables ([[wind.gusts]])")
-        return tuple(_section(f"{where}[{i}]", Gust, g) for i, g in enumerate(value))
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValidationError(where, value, "must be an integer")
-        return value
-    if kind == "str":
-        if not isinstance(value, str):
-            raise ValidationError(where, value, "must be a string")
-        return value
-    raise AssertionError(f"unhandled field kind {kind!r}")  # a programming error, not bad input
-
-
-def _section(where: str, cls: type, data: object) -> Any:
-    if not isinstance(data, dict):
-        raise ValidationError(where, data, f"must be a table ([{where}])")
-    known = {f.name: f for f in fields(cls)}
-    for key in data:
-        if key not in known:
-            raise unknown_key(where, key, known)
-    return cls(**{k: _typed(f"{where}.{k}", known[k].metadata["kind"], v, known[k].metadata["unit"])
-                  for k, v in data.items()})
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
@@ -452,38 +366,18 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
             raise unknown_key("", key, top)
     if "goal" not in data:
         raise ValidationError("goal", None, "required section missing: [goal] with position = [x, y] in m")
-    kwargs: dict[str, Any] = {k: _section(k, cls, data[k]) for k, cls in _SECTIONS.items() if k in data}
+    kwargs: dict[str, Any] = {k: from_mapping(cls, data[k], k) for k, cls in _SECTIONS.items() if k in data}
     if "name" in data:
-        kwargs["name"] = _typed("name", "str", data["name"])
+        if not isinstance(data["name"], str):
+            raise ValidationError("name", data["name"], "must be a string")
+        kwargs["name"] = data["name"]
     if "seed" in data:
-        kwargs["seed"] = _typed("seed", "int", data["seed"])
+        kwargs["seed"] = integer("seed", data["seed"])
     raw = data.get("obstacles", [])
     if not isinstance(raw, list):
         raise ValidationError("obstacles", raw, "must be an array of tables ([[obstacles]])")
-    kwargs["obstacles"] = tuple(_section(f"obstacles[{i}]", Obstacle, o) for i, o in enumerate(raw))
+    kwargs["obstacles"] = tuple(from_mapping(Obstacle, o, f"obstacles[{i}]") for i, o in enumerate(raw))
     return Scenario(**kwargs)
-
-
-def read_toml(path: Path, what: str) -> dict[str, Any]:
-    """A TOML file's table; `what` ("scenario file", ...) names it in every error. A UTF-8 byte-order mark (what
-    Windows Notepad writes) is skipped: TOML forbids it, but it is invisible in every editor that writes it."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"{what} {str(path)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{what} {str(path)!r} cannot be read: {exc}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
-
-
-def name_from_file(path: Path, fallback: str) -> str:
-    """The name a file gives when it sets none: its stem, every run of characters a name cannot hold (spaces,
-    accents, ...) replaced by '_' and any leading '_', '.' or '-' dropped (`my scenario.toml` -> `my_scenario`);
-    `fallback` when nothing is left."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", path.stem).lstrip("_.-") or fallback
 
 
 def load_scenario(path: str | Path) -> Scenario:

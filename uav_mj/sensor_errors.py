@@ -27,9 +27,14 @@ from uav_mj.sensors import SensorReading
 DRAW_BLOCK = 1024   # control steps of numbers drawn per refill (the same numbers as one draw per step, cheaper)
 
 
+# The [sensor] keys that perturb measurements (the rest set up the camera and the estimator).
+ERROR_FIELDS = ("bearing_noise_deg", "bearing_bias_deg", "width_noise_deg", "width_bias_deg", "latency_s",
+                "dropout_prob", "size_prior_error_rel")
+
+
 def active(spec: SensorSpec) -> bool:
-    return any((spec.bearing_noise_deg, spec.bearing_bias_deg, spec.width_noise_deg, spec.width_bias_deg,
-                spec.latency_s, spec.dropout_prob))
+    """Some error perturbs the frames (the size prior error changes only the priors, not the frames)."""
+    return any(getattr(spec, key) for key in ERROR_FIELDS if key != "size_prior_error_rel")
 
 
 class SensorErrors:

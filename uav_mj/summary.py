@@ -14,6 +14,7 @@ from typing import Any
 from uav_mj.difficulty import difficulty
 from uav_mj.metrics import EpisodeMetrics
 from uav_mj.scenario import Scenario
+from uav_mj.sensor_errors import ERROR_FIELDS
 
 
 def versions() -> dict[str, str]:
@@ -83,11 +84,10 @@ def _finite(data: Any) -> Any:
 
 def disturbances(scenario: Scenario) -> dict[str, Any]:
     """The disturbance settings in one place (they are also inside `scenario`), so campaigns can group by them."""
-    sensor = dataclasses.asdict(scenario.sensor)
     return {
         "wind": dataclasses.asdict(scenario.wind),
         "actuator": dataclasses.asdict(scenario.actuator),
-        "sensor_errors": {k: v for k, v in sensor.items() if k not in ("range", "slots")},
+        "sensor_errors": {key: getattr(scenario.sensor, key) for key in ERROR_FIELDS},
     }
 
 
