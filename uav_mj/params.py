@@ -80,6 +80,8 @@ def from_mapping(cls: type, data: object, where: str = "") -> Any:
 def convert(where: str, f: dataclasses.Field, value: object) -> Any:
     """One value checked against its field's kind and choices (ranges are the owning type's business)."""
     kind, unit = f.metadata["kind"], f.metadata["unit"]
+    if value is None and f.default is None:   # an optional field left at its default (from text: none)
+        return None
     if isinstance(kind, type):
         if not f.metadata["many"]:
             return from_mapping(kind, value, where)
