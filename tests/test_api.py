@@ -45,3 +45,15 @@ def test_fly_takes_a_scenario_or_a_file_and_checks_parameters(tmp_path):
         uav_mj.fly(path, "distance", k_x=1.0)
     with pytest.raises(ValidationError, match="no_such_task"):
         uav_mj.fly("no_such_task")
+
+
+def test_the_readme_python_example_runs(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index("## From Python"):]
+    code = section[section.index("```python\n") + 10:section.index("```", section.index("```python\n") + 10)]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "logs").mkdir()
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    assert scope["flight"].summary["params"]["k_e"] == 150.0
+    assert (tmp_path / "logs" / "two.rrd").stat().st_size > 0
