@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export CI ?= 1
 
-.PHONY: setup run test bench soak paper-table ppo clean
+.PHONY: setup run test test-fast lint bench soak paper-table ppo clean
 
 setup: $(VENV)/.installed
 
@@ -20,8 +20,12 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(PY) -m tasks.run --task two_obstacles
 
-test: setup
+test: setup lint
 	$(PY) -m pytest -q
+
+# The edit loop: every test but the slow ones (~2 minutes); `make test` remains the gate.
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow"
 
 bench: setup
 	$(PY) -m bench
