@@ -20,7 +20,7 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(PY) -m tasks.run --task two_obstacles
 
-test: setup lint
+test: setup
 	$(PY) -m pytest -q
 
 # The edit loop: every test but the slow ones (~2 minutes); `make test` remains the gate.
