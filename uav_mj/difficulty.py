@@ -19,6 +19,7 @@ CORRIDOR_M = 50.0            # half-width of the corridor the static measures lo
 NOMINAL_BANK_DEG = 30.0      # bank limit assumed for the minimum turn radius when a scenario sets none
 TRAVERSABILITY_STEP_M = 5.0  # grid spacing of the traversability probe points (m)
 TRAVERSABILITY_RAYS = 8      # ray directions per probe point (AvoidBench: 8)
+TRAVERSABILITY_CHUNK = 1 << 21   # most (point, ray, cylinder) entries built at once (bounds the memory, not the result)
 SURVIVAL_POINTS = 11         # static vehicles along the course for survivability: start, every 10 %, goal
 
 
@@ -68,14 +69,21 @@ def traversability(s: Scenario, centres: np.ndarray, radii: np.ndarray) -> float
                       np.where(dy[None] < 0, (-CORRIDOR_M - py[:, None]) / dy[None], np.inf))
     free = np.minimum(tx, ty)                                                     # (P, R)
     inside = np.zeros(len(px), dtype=bool)
-    if len(radii):
-        cx, cy = centres[:, 0], centres[:, 1]
-        ox, oy = cx[None, :] - px[:, None], cy[None, :] - py[:, None]               # (P, N)
-        inside = (np.hypot(ox, oy) < radii[None, :]).any(axis=1)
-        proj = ox[:, None, :] * dx[None, :, None] + oy[:, None, :] * dy[None, :, None]   # (P, R, N)
+    # Only cylinders that reach into the corridor can cut a ray before its edge or hold a probe point (a ray from
+    # inside the convex corridor leaves it before it meets a disk that lies wholly outside), so the others are
+    # left out: the same minima, in memory and time that follow the corridor, not the world. The (P, R, N) arrays
+    # are built for a bounded number of cylinders at a time (a minimum is the same whatever the grouping).
+    near = (centres[:, 0] >= -radii) & (centres[:, 0] <= length + radii) & (np.abs(centres[:, 1]) <= CORRIDOR_M + radii)
+    centres, radii = centres[near], radii[near]
+    chunk = max(1, TRAVERSABILITY_CHUNK // max(1, len(px) * TRAVERSABILITY_RAYS))
+    for j in range(0, len(radii), chunk):
+        cx, cy, r = centres[j:j + chunk, 0], centres[j:j + chunk, 1], radii[j:j + chunk]
+        ox, oy = cx[None, :] - px[:, None], cy[None, :] - py[:, None]               # (P, n)
+        inside |= (np.hypot(ox, oy) < r[None, :]).any(axis=1)
+        proj = ox[:, None, :] * dx[None, :, None] + oy[:, None, :] * dy[None, :, None]   # (P, R, n)
         miss2 = (ox ** 2 + oy ** 2)[:, None, :] - proj ** 2
-        hit = (proj > 0) & (miss2 < radii[None, None, :] ** 2)
-        entry = proj - np.sqrt(np.maximum(radii[None, None, :] ** 2 - miss2, 0.0))
+        hit = (proj > 0) & (miss2 < r[None, None, :] ** 2)
+        entry = proj - np.sqrt(np.maximum(r[None, None, :] ** 2 - miss2, 0.0))
         free = np.minimum(free, np.where(hit, entry, np.inf).min(axis=2))
     per_point = np.where(inside, 0.0, free.mean(axis=1))
     return float(per_point.mean() / (2.0 * s.uav.radius))
