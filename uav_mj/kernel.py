@@ -321,6 +321,8 @@ class Kernel:
         if terms is not None:
             blk["damping_term"][r, cols], blk["goal_term"][r, cols] = terms.damping, terms.goal
             blk["obstacle_terms"][r, self.record.flat] = self.record.obstacle_values(terms.obstacles)
+        if len(self.record.sparse_lanes):   # big worlds: their state row waited for these terms
+            self.record.sparse_terms(None if terms is None else terms.obstacles)
 
     def _apply_wind(self, ctrl: np.ndarray, cos: np.ndarray, sin: np.ndarray, position: np.ndarray) -> None:
         """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
@@ -468,6 +470,12 @@ class Kernel:
                                     ("true_distance", reading.true_distance), ("true_bearing", reading.true_bearing),
                                     ("true_width", reading.true_width), ("true_width_rate", reading.true_width_rate)):
             blk[field][r, flat] = values(per_obstacle)
+        if len(record.sparse_lanes):   # big worlds: only the obstacles that matter (uav_mj.record)
+            record.sparse_state(self.k, {
+                "visible": reading.visible, "bearing": reading.bearing, "width": reading.width,
+                "width_rate": self.width_rate, "true_distance": reading.true_distance,
+                "true_bearing": reading.true_bearing, "true_width": reading.true_width,
+                "true_width_rate": reading.true_width_rate})
         self.record.rows[self.ids] = self.k + 1   # row k of each episode is its k-th state
         for i, panorama in self.camera.panoramas.items():
             self.record.add_panorama(int(self.ids[i]), float(time[i]), panorama)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_mj.geometry import path_min_distance, wrap_angle
+from uav_mj.geometry import relative_segment_distance, wrap_angle
 from uav_mj.record import EpisodeRecord
 
 # Near-miss threshold on the surface clearance (UAV centre to obstacle surface), m: the default UAV radius (5 m) plus
@@ -62,52 +62,118 @@ class EpisodeMetrics:
 
 
 def perception(record: EpisodeRecord, i: int) -> Perception:
-    rows = record.sensed & record.visible[:, i]
-    n = int(rows.sum())
+    rows, v = record.entries(i, ("visible", "width", "true_width", "bearing", "true_bearing", "width_rate",
+                                 "true_width_rate"))
+    seen = record.sensed[rows] & v["visible"]
+    n = int(seen.sum())
     if n == 0:
         return Perception(0, None, None, None, None, None)
-    width = np.degrees(record.width[rows, i] - record.true_width[rows, i])
-    bearing = np.degrees(wrap_angle(record.bearing[rows, i] - record.true_bearing[rows, i]))
-    rate = np.degrees(record.width_rate[rows, i] - record.true_width_rate[rows, i])
+    width = np.degrees(v["width"][seen] - v["true_width"][seen])
+    bearing = np.degrees(wrap_angle(v["bearing"][seen] - v["true_bearing"][seen]))
+    rate = np.degrees(v["width_rate"][seen] - v["true_width_rate"][seen])
     return Perception(n, float(width.mean()), float(width.std()), float(bearing.mean()), float(bearing.std()),
                       float(np.sqrt(np.mean(rate ** 2))))
 
 
-def time_to_collision(record: EpisodeRecord) -> np.ndarray:
-    """(T-1, N) s: at each step, the gap to contact |x_uav - x_i| - (r_i + r_uav) over the closing speed along the
-    line of centres (the step's chord velocity relative to the obstacle's), where closing; inf elsewhere, 0 once in
-    contact."""
-    s = record.scenario
-    if len(record.time) < 2 or not s.obstacles:
-        return np.zeros((0, len(s.obstacles)))
-    centres = record.obstacle_xy
-    rel = record.xy[:-1, None, :] - centres[:-1]                            # obstacle -> UAV
-    dt = np.diff(record.time)[:, None, None]
-    velocity = (np.diff(record.xy, axis=0)[:, None, :] - np.diff(centres, axis=0)) / dt
+def time_to_collision(rel: np.ndarray, xy: np.ndarray, time: np.ndarray, centres: np.ndarray,
+                      contact: np.ndarray) -> np.ndarray:
+    """(R-1, N) s over R consecutive rows: at each step, the gap to contact |x_uav - x_i| - (r_i + r_uav) over the
+    closing speed along the line of centres (the step's chord velocity relative to the obstacle's), where closing;
+    inf elsewhere, 0 once in contact. rel (R, N, 2): the UAV seen from each centre (xy - centres); xy (R, 2);
+    time (R,); centres (R, N, 2); contact (N,) = r_i + r_uav."""
+    rel = rel[:-1]
+    dt = np.diff(time)[:, None, None]
+    velocity = (np.diff(xy, axis=0)[:, None, :] - np.diff(centres, axis=0)) / dt
     distance = np.hypot(rel[..., 0], rel[..., 1])
     closing = -(rel[..., 0] * velocity[..., 0] + rel[..., 1] * velocity[..., 1]) / np.maximum(distance, 1e-12)
-    gap = distance - (np.array([o.radius for o in s.obstacles]) + s.uav.radius)
+    gap = distance - contact
     return np.where(gap <= 0.0, 0.0, np.where(closing > 0.0, gap / np.where(closing > 0.0, closing, 1.0), np.inf))
 
 
-def camera_tau(record: EpisodeRecord) -> np.ndarray:
-    """(T, N) s: theta / theta_dot of the camera's measurements, where visible and expanding; inf elsewhere."""
-    expanding = record.visible & (record.width_rate > 0.0)
-    return np.where(expanding, record.width / np.where(expanding, record.width_rate, 1.0), np.inf)
+def camera_tau(record: EpisodeRecord, i: int) -> np.ndarray:
+    """Obstacle i's theta / theta_dot as the camera measured and the estimator estimated them, at the rows where
+    it was visible and expanding."""
+    _, v = record.entries(i, ("visible", "width", "width_rate"))
+    expanding = v["visible"] & (v["width_rate"] > 0.0)
+    return v["width"][expanding] / v["width_rate"][expanding]
 
 
-def near_misses(record: EpisodeRecord, clearance: np.ndarray, threshold_m: float) -> tuple[int, float]:
-    """(approaches below the threshold, seconds with some obstacle below it) from the per-row surface clearance
-    (T, N). An approach is a run of rows below the threshold; the one ending in the episode's collision is no miss."""
-    if clearance.size == 0:
-        return 0, 0.0
-    below = clearance < threshold_m
-    entries = below & ~np.vstack([np.zeros((1, below.shape[1]), dtype=bool), below[:-1]])
-    count = int(entries.sum())
-    if record.outcome == "collision":
-        count -= int(below[-1].any())       # the final approach hit
-    dt = record.scenario.sim.control_period_s
-    return count, float(below.any(axis=1)[:-1].sum() * dt)
+# Rows x obstacles per pass of the path geometry: memory follows this, not the episode times the world.
+GEOMETRY_CHUNK = 1 << 18
+
+
+@dataclass(frozen=True)
+class _PathGeometry:
+    min_distance: np.ndarray   # (N,) m, exact on each step's chord
+    closest: np.ndarray        # (N,) the row of each obstacle's closest sampled approach (the first, on ties)
+    min_ttc: float | None
+    near_misses: int
+    near_miss_time_s: float
+
+
+def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> _PathGeometry:
+    """What the flown path and the scenario decide for every obstacle, over bounded blocks of rows (minima and
+    counts do not depend on the blocks, so the numbers are those of one pass over the whole (T, N) arrays).
+
+    Near misses: runs of rows with some obstacle's surface clearance < near_miss_m, per obstacle (the run that
+    ends in the episode's collision is no miss), and the time with some obstacle below it (rows with a step after
+    them). The clearance of a row is |x_uav - x_i| - r_i, the camera's true distance (the same formula and
+    numbers), so a big world's record needs no stored distances for it."""
+    s = record.scenario
+    xy, time = record.xy, record.time
+    t, n = len(time), len(s.obstacles)
+    radii = np.array([o.radius for o in s.obstacles], dtype=float)
+    contact = radii + s.uav.radius
+    min_distance, best = np.full(n, np.inf), np.full(n, np.inf)
+    closest = np.zeros(n, dtype=int)
+    min_ttc = np.inf
+    misses, below_rows = 0, 0
+    previous = np.zeros(n, dtype=bool)
+    step = max(1, GEOMETRY_CHUNK // max(n, 1))
+    for a in range(0, t, step):
+        e = min(a + step, t)
+        rows = slice(a, min(e + 1, t))               # the points a..e-1 and the chords that start there
+        centres = record.centres_at(rows)
+        rel = xy[rows, None, :] - centres             # (R, N, 2): the UAV seen from each centre
+        if t == 1:
+            min_distance = np.hypot(rel[0, :, 0], rel[0, :, 1])
+        elif len(rel) > 1:
+            min_distance = np.minimum(min_distance, relative_segment_distance(rel[:-1], rel[1:]).min(axis=0))
+            ttc = time_to_collision(rel, xy[rows], time[rows], centres, contact)
+            ttc = ttc[np.isfinite(ttc)]
+            if ttc.size:
+                min_ttc = min(min_ttc, float(ttc.min()))
+        points = np.hypot(rel[: e - a, :, 0], rel[: e - a, :, 1])   # (e - a, N)
+        if n:
+            k = points.argmin(axis=0)
+            d = points[k, np.arange(n)]
+            better = d < best
+            best[better], closest[better] = d[better], k[better] + a
+        below = points - radii < near_miss_m
+        misses += int((below & ~np.vstack([previous[None], below[:-1]])).sum())
+        some = below.any(axis=1)
+        below_rows += int(some[: (e - a) - (e == t)].sum())   # the last row has no step after it
+        previous = below[-1]
+    if record.outcome == "collision" and n:
+        misses -= int(previous.any())                 # the final approach hit
+    return _PathGeometry(min_distance, closest, None if math.isinf(min_ttc) else min_ttc, misses,
+                         float(below_rows * s.sim.control_period_s))
+
+
+def _sides(record: EpisodeRecord, closest: np.ndarray) -> list[str]:
+    """Which way the UAV's relative track went round each obstacle at its closest approach (in its own frame)."""
+    n, last = len(closest), len(record.time) - 1
+    if not n:
+        return []
+
+    def rel(rows: np.ndarray) -> np.ndarray:   # (N, 2): the UAV seen from obstacle i at row rows[i]
+        start = np.array([o.position for o in record.scenario.obstacles], dtype=float)
+        velocity = np.array([o.velocity for o in record.scenario.obstacles], dtype=float)
+        return record.xy[rows] - (start + velocity * record.time[rows][:, None])
+
+    step = rel(np.minimum(closest + 1, last)) - rel(np.maximum(closest - 1, 0))
+    to_centre = -rel(closest)
+    return ["left" if x > 0 else "right" for x in step[:, 0] * to_centre[:, 1] - step[:, 1] * to_centre[:, 0]]
 
 
 def curvature(xy: np.ndarray) -> tuple[float, float]:
@@ -126,29 +192,18 @@ def curvature(xy: np.ndarray) -> tuple[float, float]:
 
 def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> EpisodeMetrics:
     s = record.scenario
-    centres = record.obstacle_xy                                  # (T, N, 2): moving obstacles move
     radii = np.array([o.radius for o in s.obstacles], dtype=float)
     # Segment-wise minimum of the relative motion: exact on each step's chord, so no pass between samples is missed.
-    min_distance = path_min_distance(record.xy, centres) if len(radii) else np.zeros(0)
-    clearance = min_distance - radii
+    path = path_geometry(record, near_miss_m)
+    clearance = path.min_distance - radii
     line = math.atan2(s.goal.position[1] - s.uav.start[1], s.goal.position[0] - s.uav.start[0])
     deviation = np.abs(wrap_angle(record.heading - line))
     dt = s.sim.control_period_s
     applied = record.applied[np.isfinite(record.applied)]
-    ttc, tau = time_to_collision(record), camera_tau(record)
-    rows_clearance = record.true_distance - radii if len(radii) else np.zeros((len(record.time), 0))
-    misses, miss_time = near_misses(record, rows_clearance, near_miss_m)
+    tau = [camera_tau(record, i) for i in range(len(radii))]
     mean_k, max_k = curvature(record.xy)
     decisions = len(record.time) - 1
-    # The side is judged in each obstacle's own frame: which way the UAV's relative track went round it.
-    rel = record.xy[:, None, :] - centres                         # (T, N, 2)
-    closest = np.hypot(rel[..., 0], rel[..., 1]).argmin(axis=0)
-    last = len(record.xy) - 1
-    sides = []
-    for i, k in enumerate(closest):
-        step = rel[min(k + 1, last), i] - rel[max(k - 1, 0), i]
-        to_centre = -rel[k, i]
-        sides.append("left" if step[0] * to_centre[1] - step[1] * to_centre[0] > 0 else "right")
+    sides = _sides(record, path.closest)
     return EpisodeMetrics(
         outcome=record.outcome,
         time_s=float(record.time[-1]),
@@ -157,9 +212,11 @@ def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> Episode
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
         obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c), side, perception(record, i))
-                        for i, (o, d, c, side) in enumerate(zip(s.obstacles, min_distance, clearance, sides))),
-        min_ttc_s=_finite_min(ttc), min_tau_s=_finite_min(tau), near_miss_threshold_m=float(near_miss_m),
-        near_misses=misses, near_miss_time_s=miss_time, mean_curvature_per_m=mean_k, max_curvature_per_m=max_k,
+                        for i, (o, d, c, side) in enumerate(zip(s.obstacles, path.min_distance, clearance, sides))),
+        min_ttc_s=path.min_ttc, min_tau_s=_finite_min(np.concatenate([np.zeros(0), *tau])),
+        near_miss_threshold_m=float(near_miss_m),
+        near_misses=path.near_misses, near_miss_time_s=path.near_miss_time_s, mean_curvature_per_m=mean_k,
+        max_curvature_per_m=max_k,
         jerk_effort_rad2_s5=float(np.sum((np.diff(applied) / dt) ** 2) * dt),
         time_at_limit_s=float(np.sum(np.abs(applied) >= s.actuator.max_yaw_accel) * dt),
         law_time_per_decision_s=(record.law_wall_s / decisions

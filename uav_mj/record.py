@@ -3,6 +3,15 @@
 Row k is the state at time t_k together with the command computed from the observation at t_k (applied over
 [t_k, t_k+1]); the last row's command is NaN (no step followed). Metrics and recordings read only this. The step
 kernel (uav_mj.kernel) writes the rows of every front into a `RecordBuffer`.
+
+Big worlds (more than SPARSE_OBSTACLES obstacles): an obstacle's per-obstacle series (`_PER_OBSTACLE`) are stored
+only at the rows where it matters — inside the sensor's range (centre distance <= `sensor.range`), reported by the
+camera (visible, or any measurement, estimate or steering term not 0) — as an `ObstacleSeries`; everywhere else its
+measurements, estimate and term are the defaults the camera and the laws give an unseen obstacle (not visible, 0,
+exactly: an entry that is not is stored) and its truth is not kept (NaN). Memory then follows the steps flown times
+the obstacles in range, not the steps times the world. What the path alone decides (each obstacle's closest
+approach, its side, time to collision, near misses) needs no per-obstacle series: uav_mj.metrics computes it
+from the path and the scenario, exactly, for every obstacle.
 """
 
 from __future__ import annotations
@@ -20,6 +29,149 @@ _PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved",
              "wind_east", "wind_north", "sensed")
 _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
                  "true_distance", "true_bearing", "true_width", "true_width_rate")
+_TRUTH = ("true_distance", "true_bearing", "true_width", "true_width_rate")
+# A world of more obstacles than this stores its per-obstacle series sparsely (the module's docstring).
+SPARSE_OBSTACLES = 100
+
+
+class ObstacleSeries:
+    """A per-obstacle field of a big world's record, (T, N), stored only where the obstacles matter.
+
+    Obstacle i's stored rows are `rows[ptr[i]:ptr[i + 1]]` (ascending) with `values[ptr[i]:ptr[i + 1]]`; every
+    other entry of row k is `fill[k]`. `column(i)` (or `series[:, i]`, `series[rows, i]`) gives one obstacle's
+    (T,) column; `entries(i)` its stored rows and values only; `np.asarray(series)` the dense (T, N) array (for
+    small records: it is what a dense record holds).
+    """
+
+    __slots__ = ("rows", "ptr", "values", "fill", "shape")
+    ndim = 2
+
+    def __init__(self, rows: np.ndarray, ptr: np.ndarray, values: np.ndarray, fill: np.ndarray) -> None:
+        self.rows, self.ptr, self.values, self.fill = rows, ptr, values, fill
+        self.shape = (len(fill), len(ptr) - 1)
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.values.dtype
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def entries(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, values) stored for obstacle i."""
+        lo, hi = int(self.ptr[i]), int(self.ptr[i + 1])
+        return self.rows[lo:hi], self.values[lo:hi]
+
+    def column(self, i: int) -> np.ndarray:
+        out = self.fill.astype(self.dtype, copy=True)
+        rows, values = self.entries(i)
+        out[rows] = values
+        return out
+
+    @property
+    def tracked(self) -> np.ndarray:
+        """The obstacles with some stored row (those that ever mattered)."""
+        return np.flatnonzero(np.diff(self.ptr) > 0)
+
+    def __getitem__(self, key):
+        if isinstance(key, tuple) and len(key) == 2 and isinstance(key[1], (int, np.integer)):
+            return self.column(int(key[1]))[key[0]]
+        return np.asarray(self)[key]
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        t, n = self.shape
+        out = np.repeat(self.fill.astype(self.dtype)[:, None], n, axis=1)
+        out[self.rows, np.repeat(np.arange(n), np.diff(self.ptr))] = self.values
+        return out if dtype is None else out.astype(dtype)
+
+    def __repr__(self) -> str:
+        return f"ObstacleSeries(shape={self.shape}, stored={len(self.rows)}, dtype={self.dtype})"
+
+
+class _SparseStore:
+    """One big-world episode's per-obstacle entries as they are flown: growing arrays of (row, obstacle, values).
+    A state row waits (`pending`) for its command's steering terms, which may add entries of their own."""
+
+    def __init__(self, n: int, range_m: float) -> None:
+        self.n, self.range = n, range_m
+        self.size, self.capacity = 0, 0
+        self.rows = np.zeros(0, dtype=np.int32)
+        self.slot = np.zeros(0, dtype=np.int32)
+        self.values = {f: np.zeros(0, dtype=bool if f == "visible" else float) for f in _PER_OBSTACLE}
+        self.pending: tuple[int, dict[str, np.ndarray], np.ndarray] | None = None
+        self.terms_rows: list[int] = []   # rows whose command came with steering terms (their default term is 0)
+
+    def state(self, row: int, fields: dict[str, np.ndarray]) -> None:
+        matters = (fields["true_distance"] <= self.range) | fields["visible"]
+        for f in ("bearing", "width", "width_rate"):
+            matters |= fields[f] != 0.0   # NaN too: an entry that is not its default is stored
+        self.pending = (row, fields, matters)
+
+    def commit(self, terms: np.ndarray | None) -> None:
+        if self.pending is None:
+            return
+        row, fields, matters = self.pending
+        self.pending = None
+        if terms is not None:
+            matters = matters | (terms != 0.0)
+            self.terms_rows.append(row)
+        slots = np.flatnonzero(matters)
+        end = self.size + len(slots)
+        if end > self.capacity:
+            self._grow(end)
+        self.rows[self.size:end] = row
+        self.slot[self.size:end] = slots
+        for f in _PER_OBSTACLE:
+            a = self.values[f]
+            if f == "obstacle_terms":
+                a[self.size:end] = np.nan if terms is None else terms[slots]
+            else:
+                a[self.size:end] = fields[f][slots]
+        self.size = end
+
+    def _grow(self, need: int) -> None:
+        self.capacity = max(need, 2 * self.capacity, 1024)
+        for name in ("rows", "slot"):
+            a = getattr(self, name)
+            b = np.zeros(self.capacity, dtype=a.dtype)
+            b[: self.size] = a[: self.size]
+            setattr(self, name, b)
+        for f, a in self.values.items():
+            b = np.zeros(self.capacity, dtype=a.dtype)
+            b[: self.size] = a[: self.size]
+            self.values[f] = b
+
+    def _fill(self, f: str, t: int) -> np.ndarray:
+        if f == "visible":
+            return np.zeros(t, dtype=bool)
+        if f in _TRUTH:
+            return np.full(t, np.nan)
+        if f == "obstacle_terms":   # 0 where a law gave terms, NaN where no command followed or an agent steered
+            fill = np.full(t, np.nan)
+            fill[[k for k in self.terms_rows if k < t]] = 0.0
+            return fill
+        return np.zeros(t)
+
+    def series(self, t: int) -> dict[str, ObstacleSeries]:
+        """The record's per-obstacle fields over its t rows."""
+        self.commit(None)
+        slot = self.slot[: self.size]
+        order = np.argsort(slot, kind="stable")   # obstacle by obstacle, rows ascending (they came in row order)
+        rows = self.rows[: self.size][order]
+        ptr = np.concatenate([[0], np.cumsum(np.bincount(slot, minlength=self.n))]).astype(np.int64)
+        return {f: ObstacleSeries(rows, ptr, self.values[f][: self.size][order], self._fill(f, t))
+                for f in _PER_OBSTACLE}
+
+    def row(self, k: int, f: str) -> np.ndarray:
+        """Row k of field f, (n,) (what a live viewer reads as the episode grows)."""
+        if self.pending is not None and self.pending[0] == k:
+            values = self.pending[1]
+            return np.full(self.n, np.nan) if f == "obstacle_terms" else np.asarray(values[f]).copy()
+        rows = self.rows[: self.size]
+        lo, hi = np.searchsorted(rows, k, "left"), np.searchsorted(rows, k, "right")
+        out = self._fill(f, k + 1)[k:].repeat(self.n)
+        out[self.slot[lo:hi]] = self.values[f][lo:hi]
+        return out
 
 
 @dataclass(frozen=True)
@@ -36,6 +188,7 @@ class EpisodeRecord:
     achieved: np.ndarray         # (T,) rad/s^2, mean psi_ddot flown over the step (after lag, delay, turn limit)
     damping_term: np.ndarray     # (T,) rad/s^2 (NaN when the agent is not a potential-field law)
     goal_term: np.ndarray        # (T,) rad/s^2
+    # Per-obstacle fields, (T, N): numpy arrays, or ObstacleSeries in a big world (the module's docstring).
     obstacle_terms: np.ndarray   # (T, N) rad/s^2
     visible: np.ndarray          # (T, N) bool
     bearing: np.ndarray          # (T, N) rad, measured
@@ -59,12 +212,30 @@ class EpisodeRecord:
         return tuple(o.name for o in self.scenario.obstacles)
 
     @property
+    def sparse(self) -> bool:
+        """The per-obstacle fields are ObstacleSeries (a big world), not (T, N) arrays."""
+        return isinstance(self.visible, ObstacleSeries)
+
+    @property
     def obstacle_xy(self) -> np.ndarray:
-        """(T, N, 2) m: every obstacle's centre at every row's time (the task's formula, so the same numbers)."""
-        obstacles = self.scenario.obstacles
-        start = np.array([o.position for o in obstacles], dtype=float).reshape(-1, 2)
-        velocity = np.array([o.velocity for o in obstacles], dtype=float).reshape(-1, 2)
-        return positions_at(start, velocity, self.time)
+        """(T, N, 2) m: every obstacle's centre at every row's time (the task's formula, so the same numbers).
+        (T x N: a big world's code asks for `centres_at(rows)` instead.)"""
+        return self.centres_at(slice(None))
+
+    def centres_at(self, rows: slice | np.ndarray, obstacles: slice | np.ndarray = slice(None)) -> np.ndarray:
+        """(R, n, 2) m: these obstacles' centres at these rows' times (the same numbers as `obstacle_xy`)."""
+        obstacles_ = self.scenario.obstacles
+        start = np.array([o.position for o in obstacles_], dtype=float).reshape(-1, 2)[obstacles]
+        velocity = np.array([o.velocity for o in obstacles_], dtype=float).reshape(-1, 2)[obstacles]
+        return positions_at(start, velocity, self.time[rows])
+
+    def entries(self, i: int, fields: Sequence[str] = _PER_OBSTACLE) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Obstacle i's stored rows and those rows' values of `fields`: every row of a dense record; the rows where
+        it mattered of a big world's (anything else is the default an unseen obstacle has)."""
+        if self.sparse:
+            rows = self.visible.entries(i)[0]
+            return rows, {f: getattr(self, f).entries(i)[1] for f in fields}
+        return np.arange(len(self.time)), {f: getattr(self, f)[:, i] for f in fields}
 
 
 BLOCK_STEPS = 2048   # most rows per buffer block: memory follows the steps flown, not the time limit
@@ -116,12 +287,19 @@ class RecordBuffer:
     are numbered in the order they started) and, per obstacle, a column for each of their real obstacles (padding
     slots are not stored), so memory follows the episodes still flying and their obstacles as well as the steps.
     The kernel writes per-step fields at `cols` and per-obstacle fields, `obstacle_values(values)`, at `flat`.
+    A big world's episode (more than SPARSE_OBSTACLES obstacles) has no obstacle columns in the blocks: the kernel
+    hands its lanes' per-obstacle values to `sparse_state` and `sparse_terms` (`sparse_lanes` says which lanes),
+    and a `_SparseStore` keeps the entries that matter.
     """
 
     def __init__(self, scenarios, slots: int) -> None:
         self.scenarios = list(scenarios)
         self._slots = slots
-        self._n = np.array([len(s.obstacles) for s in self.scenarios], dtype=int)
+        count = np.array([len(s.obstacles) for s in self.scenarios], dtype=int)
+        self._sparse = count > SPARSE_OBSTACLES
+        self._n = np.where(self._sparse, 0, count)   # obstacles stored in the blocks per episode
+        self._stores = {int(e): _SparseStore(int(count[e]), float(self.scenarios[e].sensor.range))
+                        for e in np.flatnonzero(self._sparse)}
         self.blocks: list[_Block] = []
         self.start = np.zeros(len(self.scenarios), dtype=int)   # global step of each episode's row 0
         self.rows = np.zeros(len(self.scenarios), dtype=int)    # rows written per episode
@@ -135,6 +313,7 @@ class RecordBuffer:
         self._running = running
         # The real obstacle slots of the running episodes, in lane order (the kernel's lanes are these episodes).
         self._real = np.arange(self._slots) < self._n[running][:, None]
+        self.sparse_lanes = np.flatnonzero(self._sparse[running])   # the running lanes of big worlds
         if not columns:
             return
         if not self.blocks:
@@ -162,6 +341,21 @@ class RecordBuffer:
         if self.blocks and self.blocks[-1].dense:   # stored as they come: (lanes, slots), or a lane's (slots,)
             return values
         return np.reshape(values, self._real.shape)[self._real]
+
+    def sparse_state(self, k: np.ndarray, fields: dict[str, np.ndarray]) -> None:
+        """The big-world lanes' per-obstacle state of this row (k: each running lane's row; fields: (lanes,
+        slots) arrays); kept until the row's command (`sparse_terms`) or the episode's end."""
+        for j in self.sparse_lanes.tolist():
+            store = self._stores[int(self._running[j])]
+            store.state(int(k[j]), {f: v[j, : store.n] for f, v in fields.items()})
+
+    def sparse_terms(self, terms: np.ndarray | None) -> None:
+        """The big-world lanes' steering terms of this row's command ((lanes, slots), None: no law's terms)."""
+        if terms is not None:
+            terms = np.reshape(terms, self._real.shape)
+        for j in self.sparse_lanes.tolist():
+            store = self._stores[int(self._running[j])]
+            store.commit(None if terms is None else terms[j, : store.n])
 
     def row(self, step: int) -> tuple[dict[str, np.ndarray], int]:
         """The block holding this step (steps grow one by one), and its row there; `cols` and `flat` are the
@@ -197,6 +391,8 @@ class RecordBuffer:
         new_arrays, new_cols, new_flat = other.row(0)[0], other.cols, other.flat
         self.scenarios += other.scenarios
         self._n = np.concatenate([self._n, other._n])
+        self._sparse = np.concatenate([self._sparse, other._sparse])
+        self._stores.update({e + offset: store for e, store in other._stores.items()})
         self.start = np.concatenate([self.start, other.start + step])
         self.rows = np.concatenate([self.rows, other.rows])
         self.law_seconds = np.concatenate([self.law_seconds, other.law_seconds])
@@ -223,6 +419,7 @@ class RecordBuffer:
             self._finished.add(e)
             self.scenarios[e] = None
             self._camera[e] = []
+            self._stores.pop(e, None)
         newest = self.blocks[-1] if self.blocks else None
         self.blocks = [b for b in self.blocks if b is newest or not self._finished.issuperset(b.columns.tolist())]
 
@@ -263,6 +460,7 @@ class RecordBuffer:
         record = self._record(episode, outcome, error)
         self._finished.add(int(episode))
         self._camera[episode] = []
+        self._stores.pop(int(episode), None)
         kept = []
         for block in self.blocks[:-1]:
             live = np.array([c not in self._finished for c in block.columns.tolist()], dtype=bool)
@@ -277,9 +475,12 @@ class RecordBuffer:
         pieces = list(self._pieces(episode))
         for f in (*_PER_STEP, "xy"):
             cut[f] = np.concatenate([b.arrays[f][lo:hi, column] for b, lo, hi, column in pieces])
-        for f in _PER_OBSTACLE:
-            cut[f] = np.concatenate([b.obstacles_of(f, slice(lo, hi), column) for b, lo, hi, column in pieces])
-        cut["visible"] = cut["visible"] > 0.5
+        if self._sparse[episode]:
+            cut.update(self._stores[int(episode)].series(int(self.rows[episode])))
+        else:
+            for f in _PER_OBSTACLE:
+                cut[f] = np.concatenate([b.obstacles_of(f, slice(lo, hi), column) for b, lo, hi, column in pieces])
+            cut["visible"] = cut["visible"] > 0.5
         cut["sensed"] = cut["sensed"] > 0.5
         frames = self._camera[episode]
         camera = np.stack([p for _, p in frames]) if frames else np.zeros((0, 0, 0), dtype=np.uint8)
@@ -320,6 +521,8 @@ class _Field:
         block, r, column = self._buffer.locate(int(k), self._lane)
         values = block.arrays[self._field]
         if self._field in _PER_OBSTACLE:
-            obstacles = block.obstacles_of(self._field, r, column)
+            store = self._buffer._stores.get(self._lane)
+            obstacles = store.row(int(k), self._field) if store is not None else \
+                block.obstacles_of(self._field, r, column)
             return obstacles[tuple(rest)] if rest else obstacles
         return values[(r, column, *rest)]
