@@ -26,7 +26,7 @@ from tasks.registry import DESCRIPTIONS, GALLERY, LEARNING, TASKS, get_task
 from tasks.cli import Parser, check_writable_dir, guarded
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
 from uav_mj.expansion import ESTIMATORS
-from uav_mj.metrics import NEAR_MISS_M
+from uav_mj.metrics import NEAR_MISS_M, listed
 from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
 
 RECORD_RATE_HZ = 2.0   # uav_mj.recording.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
@@ -134,7 +134,11 @@ def human_summary(data: dict) -> str:
     c = data["sensor"]
     camera = (f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric")
     lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}")
-    for o in data["obstacles"]:
+    obstacles = data["obstacles"]
+    named = listed([o["min_clearance_m"] for o in obstacles])
+    if len(named) < len(obstacles):
+        lines.append(f"  the {len(named)} closest of {len(obstacles)} obstacles:")
+    for o in (obstacles[i] for i in named):
         lines.append(f"  {o['name']}: min distance {o['min_distance_m']:.2f} m "
                      f"(surface clearance {o['min_clearance_m']:.2f} m)")
         p = o["perception"]
@@ -142,6 +146,8 @@ def human_summary(data: dict) -> str:
             lines.append(f"    perception: width {p['width_bias_deg']:+.3f} +- {p['width_std_deg']:.3f} deg, "
                          f"bearing {p['bearing_bias_deg']:+.3f} +- {p['bearing_std_deg']:.3f} deg, "
                          f"expansion rate RMSE {p['expansion_rate_rmse_deg_s']:.4f} deg/s")
+    if len(named) < len(obstacles):
+        lines.append(f"  … and {len(obstacles) - len(named)} more (every obstacle is in the summary JSON)")
     lines.append("  safety radius violated" if data["safety_violated"] else "  safety radius kept")
     if data.get("physics_error"):
         lines.append(f"  physics error: {data['physics_error']}")
@@ -349,18 +355,20 @@ def _main(argv: Sequence[str] | None) -> int:
             bar.close()
 
     params_dict = params_as_dict(params)
+    metrics = evaluate(record, near_miss_m=args.near_miss_m)
     recording_path, status = None, 0
     if not args.no_record:
         from uav_mj.recording import save_recording
 
         try:
             recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.label,
-                                                params=params_dict, rate_hz=rate_hz, units=param_units(law)))
+                                                params=params_dict, rate_hz=rate_hz, units=param_units(law),
+                                                metrics=metrics))
         except (OSError, RuntimeError) as exc:  # keep the flown episode: the summary is still written
             print(f"error: the recording could not be written: {exc}", file=sys.stderr)
             status = 1
     try:
-        data = summary(task_name, law.name, params_dict, evaluate(record, near_miss_m=args.near_miss_m),
+        data = summary(task_name, law.name, params_dict, metrics,
                        recording_path, record.scenario, record.error, privileged=law.privileged)
         summary_path = write_json(data, args.summary or args.out / f"{stem}.json")
     except KeyboardInterrupt:  # each file is written atomically; an interrupted run leaves neither, not one of two

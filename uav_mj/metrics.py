@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -13,6 +14,18 @@ from uav_mj.record import EpisodeRecord
 # Near-miss threshold on the surface clearance (UAV centre to obstacle surface), m: the default UAV radius (5 m) plus
 # 5 m, i.e. the two bodies within 5 m of touching. `evaluate(record, near_miss_m=...)` sets another.
 NEAR_MISS_M = 10.0
+# A world of more than LIST_ALL obstacles is summed up by its LISTED closest (the console, a recording's summary
+# and its per-obstacle plots): `listed`.
+LIST_ALL, LISTED = 20, 10
+
+
+def listed(clearances: Sequence[float]) -> list[int]:
+    """The obstacles to name, by index: all of a world of up to LIST_ALL, in their order; else the LISTED with the
+    smallest surface clearance, closest first."""
+    n = len(clearances)
+    if n <= LIST_ALL:
+        return list(range(n))
+    return sorted(range(n), key=lambda i: (clearances[i], i))[:LISTED]
 
 
 @dataclass(frozen=True)
@@ -158,6 +171,20 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> _P
         misses -= int(previous.any())                 # the final approach hit
     return _PathGeometry(min_distance, closest, None if math.isinf(min_ttc) else min_ttc, misses,
                          float(below_rows * s.sim.control_period_s))
+
+
+def nearest_clearance(record: EpisodeRecord) -> np.ndarray:
+    """(T,) m: at each row, the UAV centre's distance to the nearest obstacle surface (the camera's true distances
+    minus the radii, from the path: every obstacle, in a big world too); inf without obstacles."""
+    radii = np.array([o.radius for o in record.scenario.obstacles], dtype=float)
+    t, n = len(record.time), len(radii)
+    out = np.full(t, np.inf)
+    step = max(1, GEOMETRY_CHUNK // max(n, 1))
+    for a in range(0, t if n else 0, step):
+        rows = slice(a, min(a + step, t))
+        rel = record.xy[rows, None, :] - record.centres_at(rows)
+        out[rows] = np.min(np.hypot(rel[..., 0], rel[..., 1]) - radii, axis=1)
+    return out
 
 
 def _sides(record: EpisodeRecord, closest: np.ndarray) -> list[str]:

@@ -92,7 +92,8 @@ import rerun.blueprint as rrb
 
 from uav_mj.errors import InputError
 from uav_mj.geometry import positions_at
-from uav_mj.record import EpisodeRecord, LaneView
+from uav_mj.metrics import LIST_ALL, EpisodeMetrics, evaluate, listed, nearest_clearance, path_geometry
+from uav_mj.record import EpisodeRecord, LaneView, ObstacleSeries
 from uav_mj.scenario import Obstacle, Scenario
 
 APP_ID = "uav-mj"
@@ -260,11 +261,35 @@ def _lag_active(s: Scenario) -> bool:
     return a.lag_s > 0 or a.delay_s > 0 or a.max_bank_deg is not None
 
 
+def _unwrap(a: np.ndarray) -> np.ndarray:
+    """np.unwrap over the finite samples (a big world's truth is NaN where an obstacle did not matter)."""
+    ok = np.isfinite(a)
+    if ok.all():
+        return np.unwrap(a)
+    out = a.copy()
+    out[ok] = np.unwrap(a[ok])
+    return out
+
+
+def _terms_total(record: EpisodeRecord) -> np.ndarray:
+    """(T,) rad/s^2: the sum of every obstacle's steering term per row (NaN where no law gave terms)."""
+    terms = record.obstacle_terms
+    if isinstance(terms, ObstacleSeries):
+        total = np.bincount(terms.rows, weights=terms.values, minlength=len(record.time))
+        return np.where(np.isnan(terms.fill), np.nan, total)
+    return np.sum(terms, axis=1)
+
+
 def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | None = None,
-                    law_index: int = 0) -> list[_Series]:
+                    law_index: int = 0, shown: Sequence[int] | None = None) -> list[_Series]:
     """Every series of one episode, decimated. `law` given: one law of a comparison, prefixed and in the law's
-    colour, and fewer series: the true geometry, the expansion rate as the law estimated it, the applied command."""
+    colour, and fewer series: the true geometry, the expansion rate as the law estimated it, the applied command.
+    `shown`: the obstacles with series of their own (None: all; a big world's: metrics.listed), each in the colour
+    of its place there; with fewer than all, the clearance to the nearest surface and the sum of all obstacles'
+    terms stand for the rest."""
     s, t = record.scenario, record.time
+    shown = list(range(len(s.obstacles))) if shown is None else list(shown)
+    few = len(shown) < len(s.obstacles)
     step = record_step(s.sim.control_period_s, rate_hz)
     full = step == 1
     prefix = f"{law}/" if law else ""
@@ -289,8 +314,9 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
     # A comparison plots each obstacle's width and rate apart (one line per law), up to _PER_OBSTACLE_PLOTS
     # obstacles; more share one plot.
     apart = law is not None and len(s.obstacles) <= _PER_OBSTACLE_PLOTS
-    for i, o in enumerate(s.obstacles):
-        c = own if apart else _shade(own, i) if law else _colour(i)
+    for j, i in enumerate(shown):
+        o = s.obstacles[i]
+        c = own if apart else _shade(own, j) if law else _colour(j)
         who = (law if apart else f"{law} · {o.name}") if law else o.name
         seen = record.visible[:, i]
         for quantity, estimate, truth in (("bearing", record.bearing, record.true_bearing),
@@ -300,7 +326,7 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
             exact = seen.any() and np.array_equal(estimate[seen, i], truth[seen, i])
             est, tru = np.degrees(estimate[:, i]), np.degrees(truth[:, i])
             if quantity == "bearing":   # the measurement on the truth's branch
-                tru = np.degrees(np.unwrap(truth[:, i]))
+                tru = np.degrees(_unwrap(truth[:, i]))
                 est = est + 360.0 * np.round((tru - est) / 360.0)
             entity = f"sensor/{o.name}/{quantity}"
             rows = _estimate_rows(record, i, full)
@@ -320,9 +346,9 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
                        f"{who} {'estimated' if quantity == 'expansion_rate' else 'measured'}", c, est, rows)
         if not law:
             smooth(f"state/clearance/{o.name}", "clearance", who, c, record.true_distance[:, i] - o.radius)
-    if law and s.obstacles:   # one line per law: the nearest surface
-        radii = np.array([o.radius for o in s.obstacles])
-        smooth("state/clearance/nearest", "clearance", law, own, np.min(record.true_distance - radii, axis=1))
+    if (law or few) and s.obstacles:   # one line per law, or for the obstacles not shown: the nearest surface
+        smooth("state/clearance/nearest", "clearance", law or f"nearest of all {len(s.obstacles)}",
+               own if law else _GREY, nearest_clearance(record))
     if s.obstacles and len(t) and not law:
         out.append(_Series("state/clearance/safety_radius", "clearance", f"safety radius {s.uav.safety_radius:g} m",
                            _GREY, np.array([t[0], t[-1]]), np.full(2, s.uav.safety_radius), 1.0))
@@ -337,9 +363,13 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
                    _ACHIEVED_COLOUR, record.achieved)
         smooth("control/goal_term", "terms", "goal term", _GOAL_COLOUR, record.goal_term)
         smooth("control/damping_term", "terms", "damping term", _DAMPING_COLOUR, record.damping_term)
-        for i, o in enumerate(s.obstacles):
-            smooth(f"control/obstacle_terms/{o.name}", "terms", f"{o.name} term", _colour(i),
+        for j, i in enumerate(shown):
+            o = s.obstacles[i]
+            smooth(f"control/obstacle_terms/{o.name}", "terms", f"{o.name} term", _colour(j),
                    record.obstacle_terms[:, i])
+        if few:
+            smooth("control/obstacle_terms/all", "terms", f"all {len(s.obstacles)} obstacles' terms", _GREY,
+                   _terms_total(record))
     if s.wind.active:
         for j, (component, values) in enumerate((("east", record.wind_east), ("north", record.wind_north))):
             smooth(f"wind/velocity/{component}", "wind", f"{law} · {component}" if law else component,
@@ -347,12 +377,18 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
     return out
 
 
+def _live_obstacles(scenario: Scenario) -> tuple[Obstacle, ...]:
+    """The obstacles the live stream plots: all of a world of up to LIST_ALL; none of a bigger one (which ones
+    will matter is not known while it flies; the saved file has them)."""
+    return scenario.obstacles if len(scenario.obstacles) <= LIST_ALL else ()
+
+
 def _live_series(scenario: Scenario) -> list[_Series]:
     """What the live stream logs (no data: for the names, colours and the blueprint)."""
     empty = np.zeros(0)
     out = [_Series("state/heading", "heading", "heading", _UAV_COLOUR, empty, empty),
            _Series("state/turn_rate", "turn_rate", "turn rate", _UAV_COLOUR, empty, empty)]
-    for i, o in enumerate(scenario.obstacles):
+    for i, o in enumerate(_live_obstacles(scenario)):
         for quantity, plot, kind in (("width", "width", "measured"), ("expansion_rate", "width_rate", "estimated")):
             out.append(_Series(f"sensor/{o.name}/{quantity}/truth", plot, f"{o.name} true",
                                _muted(_colour(i)), empty, empty, 3.0))
@@ -453,14 +489,15 @@ def _log_grid(rec: rr.RecordingStream, frame: _MapFrame) -> None:
             static=True, strict=True)
 
 
-def _label_offsets(scenario: Scenario, paths: Sequence[np.ndarray], frame: _MapFrame) -> np.ndarray:
-    """(N, 2) display offsets of each obstacle's label anchor from its centre: under the circle (Rerun draws a
-    point's label below the point), or above it when fewer of the flown paths cross the label's box there. A
-    moving obstacle's label stays under it."""
+def _label_offsets(scenario: Scenario, paths: Sequence[np.ndarray], frame: _MapFrame,
+                   which: Sequence[int] | None = None) -> np.ndarray:
+    """(n, 2) display offsets of each obstacle's label anchor from its centre (of the obstacles `which`; None:
+    all): under the circle (Rerun draws a point's label below the point), or above it when fewer of the flown
+    paths cross the label's box there. A moving obstacle's label stays under it."""
     gap, label_h = 3.0 / frame.px_per_m, 20.0 / frame.px_per_m
     pts = np.vstack([p for p in paths if len(p)]) if any(len(p) for p in paths) else np.zeros((0, 2))
     out = []
-    for o in scenario.obstacles:
+    for o in (scenario.obstacles if which is None else [scenario.obstacles[i] for i in which]):
         half_w = 0.5 * (_LEGEND_CHAR_PX * len(_obstacle_label(o)) + 12.0) / frame.px_per_m
         x, y = o.position
         near_x = np.abs(pts[:, 0] - x) <= half_w
@@ -475,13 +512,24 @@ def _label_offsets(scenario: Scenario, paths: Sequence[np.ndarray], frame: _MapF
     return np.array(out).reshape(-1, 2)
 
 
+def _obstacle_colours(n: int, shown: Sequence[int] | None) -> list[tuple[int, int, int]]:
+    """Each obstacle's map colour: that of its place among the shown ones (their plots'), the others muted grey."""
+    if shown is None:
+        return [_colour(i) for i in range(n)]
+    out = [_muted(_GREY, 0.3)] * n
+    for j, i in enumerate(shown):
+        out[i] = _colour(j)
+    return out
+
+
 def _log_scene(rec: rr.RecordingStream, scenario: Scenario, frame: _MapFrame | None = None,
-               paths: Sequence[np.ndarray] = (), uav_colours: Mapping[str, tuple[int, int, int]] | None = None
-               ) -> None:
+               paths: Sequence[np.ndarray] = (), uav_colours: Mapping[str, tuple[int, int, int]] | None = None,
+               shown: Sequence[int] | None = None) -> None:
     """Everything that does not move (and the style of what does): grid, obstacles and their labels, size priors,
     the goal, and the UAV's style (`uav_colours`: world/<law>/uav per law; None: world/uav). A moving obstacle's
     centre comes per time step (`_send_map`, `LiveStream`). Without `frame` (the live stream) the frame is the
-    live layout's, and a moving obstacle's name sits on its circle (the live stream moves only the circles)."""
+    live layout's, and a moving obstacle's name sits on its circle (the live stream moves only the circles).
+    `shown` (a big world's listed obstacles; None: all): the obstacles in colour, and the standing ones labelled."""
     obstacles = scenario.obstacles
     moving = scenario.moving_obstacles
     live = frame is None
@@ -490,7 +538,7 @@ def _log_scene(rec: rr.RecordingStream, scenario: Scenario, frame: _MapFrame | N
     _log_grid(rec, frame)
     if obstacles:
         r = np.array([o.radius for o in obstacles])
-        colours = [_colour(i) if uav_colours is None else _GREY for i in range(len(obstacles))]
+        colours = _obstacle_colours(len(obstacles), shown) if uav_colours is None else [_GREY] * len(obstacles)
         labels = [_obstacle_label(o) for o in obstacles]
         on_circles = live and moving
         style = dict(half_sizes=np.column_stack([r, r]), colors=colours, line_radii=_LINE, labels=labels,
@@ -498,9 +546,12 @@ def _log_scene(rec: rr.RecordingStream, scenario: Scenario, frame: _MapFrame | N
         rec.log("world/obstacles", rr.Ellipses2D.from_fields(**style) if moving else rr.Ellipses2D(
             centers=_display(np.array([o.position for o in obstacles])), **style), static=True, strict=True)
         if not on_circles:
-            anchors = _display(np.array([o.position for o in obstacles])) + _label_offsets(scenario, paths, frame)
-            label_style = dict(colors=colours, radii=rr.components.Radius.ui_points(0.1), labels=labels,
-                               show_labels=True)
+            which = None if shown is None or moving else list(shown)
+            named = range(len(obstacles)) if which is None else which
+            anchors = _display(np.array([obstacles[i].position for i in named]).reshape(-1, 2)) + \
+                _label_offsets(scenario, paths, frame, which)
+            label_style = dict(colors=[colours[i] for i in named], radii=rr.components.Radius.ui_points(0.1),
+                               labels=[labels[i] for i in named], show_labels=True)
             rec.log("world/obstacles/labels", rr.Points2D.from_fields(**label_style) if moving else
                     rr.Points2D(positions=anchors, **label_style), static=True, strict=True)
     for o in obstacles:
@@ -598,20 +649,23 @@ def _send_map(rec: rr.RecordingStream, record: EpisodeRecord, rows: np.ndarray, 
 
 
 def _send_closest(rec: rr.RecordingStream, record: EpisodeRecord, *, law: str | None,
-                  colour: tuple[int, int, int] | None) -> None:
-    """A segment from the UAV at its closest approach to each obstacle's surface, labelled with the clearance."""
+                  colour: tuple[int, int, int] | None, shown: Sequence[int] | None = None) -> None:
+    """A segment from the UAV at its closest approach to each obstacle's surface (of the obstacles `shown`;
+    None: all), labelled with the clearance."""
     if not len(record.time):
         return
-    centres = record.obstacle_xy
-    for i, o in enumerate(record.scenario.obstacles):
-        k = int(np.argmin(record.true_distance[:, i]))
-        p, c = record.xy[k], centres[k, i]
+    closest = path_geometry(record).closest   # the row of each obstacle's closest sampled approach
+    obstacles = record.scenario.obstacles
+    for j, i in enumerate(range(len(obstacles)) if shown is None else shown):
+        o = obstacles[i]
+        k = int(closest[i])
+        p, c = record.xy[k], record.centres_at(np.array([k]), np.array([i]))[0, 0]
         d = float(np.hypot(*(p - c)))
         if d <= 0:
             continue
         surface = c + o.radius * (p - c) / d
         entity = f"world/{law}/closest/{o.name}" if law else f"world/obstacles/{o.name}/closest"
-        rec.log(entity, rr.LineStrips2D([_display(np.array([p, surface]))], colors=[colour or _colour(i)],
+        rec.log(entity, rr.LineStrips2D([_display(np.array([p, surface]))], colors=[colour or _colour(j)],
                                         radii=_THIN, labels=[f"{d - o.radius:.1f} m at t = {record.time[k]:.0f} s"],
                                         show_labels=False), static=True, strict=True)
 
@@ -857,16 +911,19 @@ def _scenario_lines(s: Scenario) -> list[str]:
 
 
 def _summary_markdown(record: EpisodeRecord, controller: str, params: Mapping[str, Any],
-                      units: Mapping[str, str] | None = None, rate_hz: float | None = RECORD_RATE_HZ) -> str:
-    from uav_mj.metrics import evaluate
-
-    s, m = record.scenario, evaluate(record)
+                      units: Mapping[str, str] | None = None, rate_hz: float | None = RECORD_RATE_HZ,
+                      metrics: EpisodeMetrics | None = None) -> str:
+    s, m = record.scenario, metrics or evaluate(record)
     end = f"{m.time_s:.1f} s" if len(record.time) else "—"
     lines = [f"### {s.name} · {controller}", ""]
     outcome = (f"**{record.outcome}** at t = {end} · path {m.path_length_m:.1f} m · max heading deviation "
                f"{m.max_heading_deviation_deg:.1f}°")
     if m.obstacles:
-        closest = ", ".join(f"{o.name} {o.min_clearance_m:.2f} m ({o.passed_on})" for o in m.obstacles)
+        named = listed([o.min_clearance_m for o in m.obstacles])
+        closest = ", ".join(f"{m.obstacles[i].name} {m.obstacles[i].min_clearance_m:.2f} m "
+                            f"({m.obstacles[i].passed_on})" for i in named)
+        if len(named) < len(m.obstacles):
+            closest += f" … and {len(m.obstacles) - len(named)} more"
         kept = "violated" if m.safety_violated else "kept"
         outcome += f" · **closest to a surface:** {closest} · safety radius {s.uav.safety_radius:g} m {kept}"
     lines.append(outcome)
@@ -880,15 +937,14 @@ def _summary_markdown(record: EpisodeRecord, controller: str, params: Mapping[st
     return "\n".join(lines)
 
 
-def _comparison_markdown(runs: Sequence[Run], rate_hz: float | None) -> str:
-    from uav_mj.metrics import evaluate
-
+def _comparison_markdown(runs: Sequence[Run], rate_hz: float | None,
+                         metrics: Sequence[EpisodeMetrics] | None = None) -> str:
     s = runs[0].record.scenario
     lines = [f"### {s.name} · " + " vs ".join(r.controller for r in runs), "",
              "| law (colour) | outcome | time [s] | path [m] | closest [m] | max Δψ [deg] |",
              "|---|---|---|---|---|---|"]
     for i, r in enumerate(runs):
-        m = evaluate(r.record)
+        m = metrics[i] if metrics is not None else evaluate(r.record)
         closest = min((o.min_clearance_m for o in m.obstacles), default=math.nan)
         lines.append(f"| {r.controller} ({_colour_name(law_colour(r.controller, i))}) | {m.outcome} | "
                      f"{m.time_s:.1f} | {m.path_length_m:.1f} | {closest:.2f} | {m.max_heading_deviation_deg:.1f} |")
@@ -951,18 +1007,28 @@ def _arrow_m(scenario: Scenario) -> float:
     return max(ARROW_LENGTH_M, 0.05 * _scene_size(scenario))
 
 
+def _shown(metrics: EpisodeMetrics) -> list[int] | None:
+    """The obstacles with series of their own: all (None) in a world of up to metrics.LIST_ALL, else the listed
+    closest (metrics.listed)."""
+    named = listed([o.min_clearance_m for o in metrics.obstacles])
+    return None if len(named) == len(metrics.obstacles) else named
+
+
 def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, params: Mapping[str, Any],
                    recording_id: str | None = None, rate_hz: float | None = RECORD_RATE_HZ,
-                   units: Mapping[str, str] | None = None) -> Path:
+                   units: Mapping[str, str] | None = None, metrics: EpisodeMetrics | None = None) -> Path:
     """Write `record` as one .rrd file (with the default blueprint) and return its path.
 
     `rate_hz`: the rate of the decimated series and the map (None: every control step; see the module's "Rates").
-    `units`: the parameters' units for the summary's table. Raises InputError for a rate the control rate is not
-    a whole multiple of, before anything is written.
+    `units`: the parameters' units for the summary's table. `metrics`: `evaluate(record)`, if the caller has it
+    (otherwise it is computed). Raises InputError for a rate the control rate is not a whole multiple of, before
+    anything is written.
     """
     s = record.scenario
     record_step(s.sim.control_period_s, rate_hz)
-    series = _episode_series(record, rate_hz)
+    metrics = metrics or evaluate(record)
+    shown = _shown(metrics)
+    series = _episode_series(record, rate_hz, shown=shown)
     rows = _map_rows(record, rate_hz)
     layout = _Layout(len({x.plot for x in series}), s.sensor.rendered)
     end_s = float(record.time[-1]) if len(record.time) else s.time_limit_s
@@ -970,21 +1036,21 @@ def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, 
     blueprint = _blueprint(s, series, frame, layout, end_s)
 
     def body(rec: rr.RecordingStream) -> None:
-        _log_scene(rec, s, frame, [record.xy])
-        rec.log("summary", rr.TextDocument(_summary_markdown(record, controller, params, units, rate_hz),
+        _log_scene(rec, s, frame, [record.xy], shown=shown)
+        rec.log("summary", rr.TextDocument(_summary_markdown(record, controller, params, units, rate_hz, metrics),
                                            media_type=rr.MediaType.MARKDOWN), static=True, strict=True)
-        _send_episode(rec, record, series, rows, frame)
+        _send_episode(rec, record, series, rows, frame, shown)
 
     return _write(path, recording_id, f"{s.name} · {controller}", blueprint, body)
 
 
 def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord, series: Sequence[_Series], rows: np.ndarray,
-                  frame: _MapFrame) -> None:
+                  frame: _MapFrame, shown: Sequence[int] | None = None) -> None:
     s = record.scenario
     _send_map(rec, record, rows, law=None, colour=_UAV_COLOUR, arrow_m=_arrow_m(s))
     if s.moving_obstacles and len(rows):
         _send_moving_obstacles(rec, record, rows, _label_offsets(s, [record.xy], frame))
-    _send_closest(rec, record, law=None, colour=None)
+    _send_closest(rec, record, law=None, colour=None, shown=shown)
     _send_camera(rec, record)
     _log_series_style(rec, series)
     for x in series:
@@ -1004,7 +1070,11 @@ def save_comparison(runs: Sequence[Run], path: str | Path, *, recording_id: str 
     if len({r.controller for r in runs}) != len(runs):
         raise ValueError("save_comparison: every run needs its own controller name")
     record_step(s.sim.control_period_s, rate_hz)
-    series = [x for i, r in enumerate(runs) for x in _episode_series(r.record, rate_hz, r.controller, i)]
+    metrics = [evaluate(r.record) for r in runs]
+    shown = [_shown(m) for m in metrics]
+    # A big world's map names the obstacles some law came closest to.
+    labelled = None if shown[0] is None else list(dict.fromkeys(i for own in shown for i in own))
+    series = [x for i, r in enumerate(runs) for x in _episode_series(r.record, rate_hz, r.controller, i, shown[i])]
     if s.obstacles and any(len(r.record.time) for r in runs):
         t_end = max(float(r.record.time[-1]) for r in runs if len(r.record.time))
         series.append(_Series("state/clearance/safety_radius", "clearance",
@@ -1019,14 +1089,14 @@ def save_comparison(runs: Sequence[Run], path: str | Path, *, recording_id: str 
     longest = max(runs, key=lambda r: len(r.record.time)).record
 
     def body(rec: rr.RecordingStream) -> None:
-        _log_scene(rec, s, frame, paths, uav_colours=colours)
-        rec.log("summary", rr.TextDocument(_comparison_markdown(runs, rate_hz), media_type=rr.MediaType.MARKDOWN),
-                static=True, strict=True)
+        _log_scene(rec, s, frame, paths, uav_colours=colours, shown=labelled)
+        rec.log("summary", rr.TextDocument(_comparison_markdown(runs, rate_hz, metrics),
+                                           media_type=rr.MediaType.MARKDOWN), static=True, strict=True)
         _log_path_labels(rec, runs, colours, frame)
-        for r in runs:
+        for r, own in zip(runs, shown):
             _send_map(rec, r.record, _map_rows(r.record, rate_hz), law=r.controller, colour=colours[r.controller],
                       arrow_m=_arrow_m(s))
-            _send_closest(rec, r.record, law=r.controller, colour=colours[r.controller])
+            _send_closest(rec, r.record, law=r.controller, colour=colours[r.controller], shown=own)
         if s.moving_obstacles:
             _send_moving_obstacles(rec, longest, _map_rows(longest, rate_hz), _label_offsets(s, paths, frame))
         _log_series_style(rec, series)
@@ -1276,7 +1346,7 @@ class LiveStream:
                 centers=_display(positions_at(*self._motion, float(a["time"][k])))))
         rec.log("state/heading", rr.Scalars(np.degrees(psi)))
         rec.log("state/turn_rate", rr.Scalars(np.degrees(a["turn_rate"][k])))
-        for i, o in enumerate(self._builder.scenario.obstacles):  # type: ignore[union-attr]
+        for i, o in enumerate(_live_obstacles(self._builder.scenario)):  # type: ignore[union-attr]
             for quantity, estimate, truth in (("width", "width", "true_width"),
                                               ("expansion_rate", "width_rate", "true_width_rate")):
                 if a["visible"][k, i] > 0.5:
