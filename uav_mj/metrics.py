@@ -113,78 +113,160 @@ def camera_tau(record: EpisodeRecord, i: int) -> np.ndarray:
 
 # Rows x obstacles per pass of the path geometry: memory follows this, not the episode times the world.
 GEOMETRY_CHUNK = 1 << 18
+# A path longer than one such pass is cut into blocks of this many rows, and each block looks only at the obstacles
+# that may matter there (`path_geometry`).
+PRUNED_ROWS = 128
+SAMPLE_ROWS = 16        # the closest approach's upper bound comes from every this-many-th row
+_PRUNE_MARGIN_M = 1.0   # every bound is loosened by this much: far more than any rounding in it
 
 
 @dataclass(frozen=True)
-class _PathGeometry:
+class PathGeometry:
     min_distance: np.ndarray   # (N,) m, exact on each step's chord
     closest: np.ndarray        # (N,) the row of each obstacle's closest sampled approach (the first, on ties)
     min_ttc: float | None
     near_misses: int
     near_miss_time_s: float
+    nearest: np.ndarray | None   # (T,) m: each row's clearance to the nearest surface (`nearest=True`), inf without
 
 
-def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> _PathGeometry:
-    """What the flown path and the scenario decide for every obstacle, over bounded blocks of rows (minima and
-    counts do not depend on the blocks, so the numbers are those of one pass over the whole (T, N) arrays).
+def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N,) distance from each point (N, 2) to the box [lo, hi]."""
+    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+    return np.hypot(gap[:, 0], gap[:, 1])
+
+
+def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, nearest: bool = False) -> PathGeometry:
+    """What the flown path and the scenario decide for every obstacle: each one's closest approach (exact on the
+    chords) and the row of its closest sampled approach, the minimum time to collision, near misses, and with
+    `nearest` each row's clearance to the nearest surface.
 
     Near misses: runs of rows with some obstacle's surface clearance < near_miss_m, per obstacle (the run that
     ends in the episode's collision is no miss), and the time with some obstacle below it (rows with a step after
     them). The clearance of a row is |x_uav - x_i| - r_i, the camera's true distance (the same formula and
-    numbers), so a big world's record needs no stored distances for it."""
+    numbers), so a big world's record needs no stored distances for it.
+
+    The numbers are those of one pass over the whole (T, N) arrays (a minimum, a first minimiser and a count do not
+    depend on how the rows are grouped, nor on entries that cannot attain them). A path of more than
+    GEOMETRY_CHUNK rows x obstacles is taken in blocks of PRUNED_ROWS rows, and a block computes only the obstacles
+    that may matter in it, from a lower bound on their distance there (to the box around the block's path, less
+    how far the obstacle moves in it): those that may come closer than their distance at every SAMPLE_ROWS-th row,
+    within the near-miss threshold or the nearest surface's reach; then, for the time to collision, those whose gap
+    over the fastest relative speed may beat the smallest found. Memory and time follow the obstacles near the
+    path, not the world."""
     s = record.scenario
     xy, time = record.xy, record.time
     t, n = len(time), len(s.obstacles)
     radii = np.array([o.radius for o in s.obstacles], dtype=float)
     contact = radii + s.uav.radius
-    min_distance, best = np.full(n, np.inf), np.full(n, np.inf)
-    closest = np.zeros(n, dtype=int)
-    min_ttc = np.inf
-    misses, below_rows = 0, 0
-    previous = np.zeros(n, dtype=bool)
-    step = max(1, GEOMETRY_CHUNK // max(n, 1))
-    for a in range(0, t, step):
-        e = min(a + step, t)
-        rows = slice(a, min(e + 1, t))               # the points a..e-1 and the chords that start there
-        centres = record.centres_at(rows)
-        rel = xy[rows, None, :] - centres             # (R, N, 2): the UAV seen from each centre
-        if t == 1:
-            min_distance = np.hypot(rel[0, :, 0], rel[0, :, 1])
-        elif len(rel) > 1:
-            min_distance = np.minimum(min_distance, relative_segment_distance(rel[:-1], rel[1:]).min(axis=0))
-            ttc = time_to_collision(rel, xy[rows], time[rows], centres, contact)
-            ttc = ttc[np.isfinite(ttc)]
-            if ttc.size:
-                min_ttc = min(min_ttc, float(ttc.min()))
-        points = np.hypot(rel[: e - a, :, 0], rel[: e - a, :, 1])   # (e - a, N)
-        if n:
-            k = points.argmin(axis=0)
-            d = points[k, np.arange(n)]
-            better = d < best
-            best[better], closest[better] = d[better], k[better] + a
-        below = points - radii < near_miss_m
-        misses += int((below & ~np.vstack([previous[None], below[:-1]])).sum())
-        some = below.any(axis=1)
-        below_rows += int(some[: (e - a) - (e == t)].sum())   # the last row has no step after it
-        previous = below[-1]
+    start = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
+    velocity = np.array([o.velocity for o in s.obstacles], dtype=float).reshape(-1, 2)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    state = dict(min_distance=np.full(n, np.inf), best=np.full(n, np.inf), closest=np.zeros(n, dtype=int),
+                 min_ttc=np.inf, misses=0, below_rows=0, previous=np.zeros(n, dtype=bool))
+    out_nearest = np.full(t, np.inf) if nearest else None
+    if t == 1 or t * n <= GEOMETRY_CHUNK:
+        step = max(1, GEOMETRY_CHUNK // max(n, 1))
+        for a in range(0, t, step):
+            _block(record, a, min(a + step, t), None, contact, radii, near_miss_m, state, out_nearest)
+    else:
+        # An upper bound on each obstacle's closest approach: its distance at every SAMPLE_ROWS-th row (and the last).
+        sample = np.unique(np.append(np.arange(0, t, SAMPLE_ROWS), t - 1))
+        upper, per = np.full(n, np.inf), max(1, GEOMETRY_CHUNK // n)
+        for j in range(0, len(sample), per):
+            rows = sample[j:j + per]
+            rel = xy[rows, None, :] - record.centres_at(rows)
+            upper = np.minimum(upper, np.hypot(rel[..., 0], rel[..., 1]).min(axis=0))
+        later = []
+        for a in range(0, t, PRUNED_ROWS):
+            e = min(a + PRUNED_ROWS, t)
+            rows = slice(a, min(e + 1, t))                 # the block's points and the chords that start there
+            moved = speed * (time[rows][-1] - time[a])
+            at_a = start + velocity * time[a]
+            # <= |x_uav - x_i| at every row of the block and on its chords
+            bound = np.maximum(_box_distance(at_a, xy[rows].min(axis=0), xy[rows].max(axis=0)) - moved, 0.0)
+            wanted = (bound <= upper + _PRUNE_MARGIN_M) | (bound - radii < near_miss_m + _PRUNE_MARGIN_M)
+            chords = np.diff(xy[rows], axis=0)
+            length = np.hypot(chords[:, 0], chords[:, 1])
+            if nearest:   # the nearest surface at any row of the block is no farther than this
+                rel = xy[a] - at_a
+                reach = float(np.min(np.hypot(rel[:, 0], rel[:, 1]) - radii)) + float(length.sum()) + \
+                    float(moved.max(initial=0.0))
+                wanted |= bound - radii <= reach + _PRUNE_MARGIN_M
+            chosen = np.flatnonzero(wanted)
+            _block(record, a, e, chosen, contact, radii, near_miss_m, state, out_nearest)
+            fastest = float(np.max(length / np.diff(time[rows]), initial=0.0))
+            later.append((a, e, bound, chosen, fastest))
+        # The others' time to collision, where it may beat the smallest found: it is at least the gap over the
+        # fastest relative speed (the UAV's chord speed plus the obstacle's).
+        for a, e, bound, chosen, fastest in later:
+            may = (bound - contact) <= state["min_ttc"] * (fastest + speed) + _PRUNE_MARGIN_M
+            may[chosen] = False
+            if may.any():
+                _ttc_block(record, a, e, np.flatnonzero(may), contact, state)
     if record.outcome == "collision" and n:
-        misses -= int(previous.any())                 # the final approach hit
-    return _PathGeometry(min_distance, closest, None if math.isinf(min_ttc) else min_ttc, misses,
-                         float(below_rows * s.sim.control_period_s))
+        state["misses"] -= int(state["previous"].any())   # the final approach hit
+    min_ttc = state["min_ttc"]
+    return PathGeometry(state["min_distance"], state["closest"], None if math.isinf(min_ttc) else min_ttc,
+                        state["misses"], float(state["below_rows"] * s.sim.control_period_s), out_nearest)
+
+
+def _ttc_block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray, contact: np.ndarray, state: dict) -> None:
+    rows = slice(a, min(e + 1, len(record.time)))
+    if rows.stop - rows.start < 2:
+        return
+    centres = record.centres_at(rows, chosen)
+    rel = record.xy[rows, None, :] - centres
+    ttc = time_to_collision(rel, record.xy[rows], record.time[rows], centres, contact[chosen])
+    ttc = ttc[np.isfinite(ttc)]
+    if ttc.size:
+        state["min_ttc"] = min(state["min_ttc"], float(ttc.min()))
+
+
+def _block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray | None, contact: np.ndarray,
+           radii: np.ndarray, near_miss_m: float, state: dict, nearest: np.ndarray | None) -> None:
+    """Rows a..e-1 (and the chords from them) of the obstacles `chosen` (None: all): the only ones that may change
+    a result there."""
+    t = len(record.time)
+    rows = slice(a, min(e + 1, t))
+    every = chosen is None
+    chosen = np.arange(len(radii)) if every else chosen
+    m = len(chosen)
+    centres = record.centres_at(rows, slice(None) if every else chosen)
+    rel = record.xy[rows, None, :] - centres          # (R, m, 2): the UAV seen from each centre
+    if t == 1:
+        state["min_distance"][chosen] = np.hypot(rel[0, :, 0], rel[0, :, 1])
+    elif len(rel) > 1:
+        state["min_distance"][chosen] = np.minimum(state["min_distance"][chosen],
+                                                   relative_segment_distance(rel[:-1], rel[1:]).min(axis=0))
+        ttc = time_to_collision(rel, record.xy[rows], record.time[rows], centres,
+                                contact if every else contact[chosen])
+        ttc = ttc[np.isfinite(ttc)]
+        if ttc.size:
+            state["min_ttc"] = min(state["min_ttc"], float(ttc.min()))
+    points = np.hypot(rel[: e - a, :, 0], rel[: e - a, :, 1])   # (e - a, m)
+    if m:
+        k = points.argmin(axis=0)
+        d = points[k, np.arange(m)]
+        best, closest = state["best"], state["closest"]
+        better = d < best[chosen]
+        best[chosen[better]], closest[chosen[better]] = d[better], k[better] + a
+    clearance = points - (radii if every else radii[chosen])
+    below = clearance < near_miss_m
+    previous = state["previous"]
+    state["misses"] += int((below & ~np.vstack([previous[chosen][None], below[:-1]])).sum())
+    some = below.any(axis=1)
+    state["below_rows"] += int(some[: (e - a) - (e == t)].sum())   # the last row has no step after it
+    previous[:] = False                                   # an obstacle not chosen is not below the threshold here
+    previous[chosen] = below[-1]
+    if nearest is not None and m:
+        nearest[a:e] = clearance.min(axis=1)
 
 
 def nearest_clearance(record: EpisodeRecord) -> np.ndarray:
     """(T,) m: at each row, the UAV centre's distance to the nearest obstacle surface (the camera's true distances
     minus the radii, from the path: every obstacle, in a big world too); inf without obstacles."""
-    radii = np.array([o.radius for o in record.scenario.obstacles], dtype=float)
-    t, n = len(record.time), len(radii)
-    out = np.full(t, np.inf)
-    step = max(1, GEOMETRY_CHUNK // max(n, 1))
-    for a in range(0, t if n else 0, step):
-        rows = slice(a, min(a + step, t))
-        rel = record.xy[rows, None, :] - record.centres_at(rows)
-        out[rows] = np.min(np.hypot(rel[..., 0], rel[..., 1]) - radii, axis=1)
-    return out
+    return path_geometry(record, nearest=True).nearest
 
 
 def _sides(record: EpisodeRecord, closest: np.ndarray) -> list[str]:

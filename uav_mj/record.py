@@ -32,6 +32,7 @@ _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
 _TRUTH = ("true_distance", "true_bearing", "true_width", "true_width_rate")
 # A world of more obstacles than this stores its per-obstacle series sparsely (the module's docstring).
 SPARSE_OBSTACLES = 100
+_NONE = np.zeros(0)
 
 
 class ObstacleSeries:
@@ -314,6 +315,7 @@ class RecordBuffer:
         # The real obstacle slots of the running episodes, in lane order (the kernel's lanes are these episodes).
         self._real = np.arange(self._slots) < self._n[running][:, None]
         self.sparse_lanes = np.flatnonzero(self._sparse[running])   # the running lanes of big worlds
+        self._no_columns = not self._real.any()   # no obstacle of a running lane is stored in the blocks
         if not columns:
             return
         if not self.blocks:
@@ -340,6 +342,8 @@ class RecordBuffer:
         in the order of `flat`."""
         if self.blocks and self.blocks[-1].dense:   # stored as they come: (lanes, slots), or a lane's (slots,)
             return values
+        if self._no_columns:   # only big worlds run: their obstacles are not in the blocks
+            return _NONE
         return np.reshape(values, self._real.shape)[self._real]
 
     def sparse_state(self, k: np.ndarray, fields: dict[str, np.ndarray]) -> None:

@@ -92,7 +92,7 @@ import rerun.blueprint as rrb
 
 from uav_mj.errors import InputError
 from uav_mj.geometry import positions_at
-from uav_mj.metrics import LIST_ALL, EpisodeMetrics, evaluate, listed, nearest_clearance, path_geometry
+from uav_mj.metrics import LIST_ALL, EpisodeMetrics, PathGeometry, evaluate, listed, path_geometry
 from uav_mj.record import EpisodeRecord, LaneView, ObstacleSeries
 from uav_mj.scenario import Obstacle, Scenario
 
@@ -281,12 +281,13 @@ def _terms_total(record: EpisodeRecord) -> np.ndarray:
 
 
 def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | None = None,
-                    law_index: int = 0, shown: Sequence[int] | None = None) -> list[_Series]:
+                    law_index: int = 0, shown: Sequence[int] | None = None,
+                    geometry: PathGeometry | None = None) -> list[_Series]:
     """Every series of one episode, decimated. `law` given: one law of a comparison, prefixed and in the law's
     colour, and fewer series: the true geometry, the expansion rate as the law estimated it, the applied command.
     `shown`: the obstacles with series of their own (None: all; a big world's: metrics.listed), each in the colour
     of its place there; with fewer than all, the clearance to the nearest surface and the sum of all obstacles'
-    terms stand for the rest."""
+    terms stand for the rest. `geometry`: `path_geometry(record, nearest=True)`, if the caller has it."""
     s, t = record.scenario, record.time
     shown = list(range(len(s.obstacles))) if shown is None else list(shown)
     few = len(shown) < len(s.obstacles)
@@ -348,7 +349,7 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
             smooth(f"state/clearance/{o.name}", "clearance", who, c, record.true_distance[:, i] - o.radius)
     if (law or few) and s.obstacles:   # one line per law, or for the obstacles not shown: the nearest surface
         smooth("state/clearance/nearest", "clearance", law or f"nearest of all {len(s.obstacles)}",
-               own if law else _GREY, nearest_clearance(record))
+               own if law else _GREY, (geometry or path_geometry(record, nearest=True)).nearest)
     if s.obstacles and len(t) and not law:
         out.append(_Series("state/clearance/safety_radius", "clearance", f"safety radius {s.uav.safety_radius:g} m",
                            _GREY, np.array([t[0], t[-1]]), np.full(2, s.uav.safety_radius), 1.0))
@@ -649,12 +650,13 @@ def _send_map(rec: rr.RecordingStream, record: EpisodeRecord, rows: np.ndarray, 
 
 
 def _send_closest(rec: rr.RecordingStream, record: EpisodeRecord, *, law: str | None,
-                  colour: tuple[int, int, int] | None, shown: Sequence[int] | None = None) -> None:
+                  colour: tuple[int, int, int] | None, shown: Sequence[int] | None = None,
+                  geometry: PathGeometry | None = None) -> None:
     """A segment from the UAV at its closest approach to each obstacle's surface (of the obstacles `shown`;
     None: all), labelled with the clearance."""
     if not len(record.time):
         return
-    closest = path_geometry(record).closest   # the row of each obstacle's closest sampled approach
+    closest = (geometry or path_geometry(record)).closest   # each obstacle's row of closest sampled approach
     obstacles = record.scenario.obstacles
     for j, i in enumerate(range(len(obstacles)) if shown is None else shown):
         o = obstacles[i]
@@ -1028,7 +1030,8 @@ def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, 
     record_step(s.sim.control_period_s, rate_hz)
     metrics = metrics or evaluate(record)
     shown = _shown(metrics)
-    series = _episode_series(record, rate_hz, shown=shown)
+    geometry = path_geometry(record, nearest=True)
+    series = _episode_series(record, rate_hz, shown=shown, geometry=geometry)
     rows = _map_rows(record, rate_hz)
     layout = _Layout(len({x.plot for x in series}), s.sensor.rendered)
     end_s = float(record.time[-1]) if len(record.time) else s.time_limit_s
@@ -1039,18 +1042,19 @@ def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, 
         _log_scene(rec, s, frame, [record.xy], shown=shown)
         rec.log("summary", rr.TextDocument(_summary_markdown(record, controller, params, units, rate_hz, metrics),
                                            media_type=rr.MediaType.MARKDOWN), static=True, strict=True)
-        _send_episode(rec, record, series, rows, frame, shown)
+        _send_episode(rec, record, series, rows, frame, shown, geometry)
 
     return _write(path, recording_id, f"{s.name} · {controller}", blueprint, body)
 
 
 def _send_episode(rec: rr.RecordingStream, record: EpisodeRecord, series: Sequence[_Series], rows: np.ndarray,
-                  frame: _MapFrame, shown: Sequence[int] | None = None) -> None:
+                  frame: _MapFrame, shown: Sequence[int] | None = None,
+                  geometry: PathGeometry | None = None) -> None:
     s = record.scenario
     _send_map(rec, record, rows, law=None, colour=_UAV_COLOUR, arrow_m=_arrow_m(s))
     if s.moving_obstacles and len(rows):
         _send_moving_obstacles(rec, record, rows, _label_offsets(s, [record.xy], frame))
-    _send_closest(rec, record, law=None, colour=None, shown=shown)
+    _send_closest(rec, record, law=None, colour=None, shown=shown, geometry=geometry)
     _send_camera(rec, record)
     _log_series_style(rec, series)
     for x in series:
@@ -1072,9 +1076,11 @@ def save_comparison(runs: Sequence[Run], path: str | Path, *, recording_id: str 
     record_step(s.sim.control_period_s, rate_hz)
     metrics = [evaluate(r.record) for r in runs]
     shown = [_shown(m) for m in metrics]
+    geometry = [path_geometry(r.record, nearest=True) for r in runs]
     # A big world's map names the obstacles some law came closest to.
     labelled = None if shown[0] is None else list(dict.fromkeys(i for own in shown for i in own))
-    series = [x for i, r in enumerate(runs) for x in _episode_series(r.record, rate_hz, r.controller, i, shown[i])]
+    series = [x for i, r in enumerate(runs)
+              for x in _episode_series(r.record, rate_hz, r.controller, i, shown[i], geometry[i])]
     if s.obstacles and any(len(r.record.time) for r in runs):
         t_end = max(float(r.record.time[-1]) for r in runs if len(r.record.time))
         series.append(_Series("state/clearance/safety_radius", "clearance",
@@ -1093,10 +1099,10 @@ def save_comparison(runs: Sequence[Run], path: str | Path, *, recording_id: str 
         rec.log("summary", rr.TextDocument(_comparison_markdown(runs, rate_hz, metrics),
                                            media_type=rr.MediaType.MARKDOWN), static=True, strict=True)
         _log_path_labels(rec, runs, colours, frame)
-        for r, own in zip(runs, shown):
+        for r, own, g in zip(runs, shown, geometry):
             _send_map(rec, r.record, _map_rows(r.record, rate_hz), law=r.controller, colour=colours[r.controller],
                       arrow_m=_arrow_m(s))
-            _send_closest(rec, r.record, law=r.controller, colour=colours[r.controller], shown=own)
+            _send_closest(rec, r.record, law=r.controller, colour=colours[r.controller], shown=own, geometry=g)
         if s.moving_obstacles:
             _send_moving_obstacles(rec, longest, _map_rows(longest, rate_hz), _label_offsets(s, paths, frame))
         _log_series_style(rec, series)
