@@ -165,9 +165,11 @@ class _SparseStore:
 
     def row(self, k: int, f: str) -> np.ndarray:
         """Row k of field f, (n,) (what a live viewer reads as the episode grows)."""
-        if self.pending is not None and self.pending[0] == k:
-            values = self.pending[1]
-            return np.full(self.n, np.nan) if f == "obstacle_terms" else np.asarray(values[f]).copy()
+        if self.pending is not None and self.pending[0] == k:   # its command (and its terms) is still to come
+            values, matters = self.pending[1], self.pending[2]
+            if f == "obstacle_terms":
+                return np.full(self.n, np.nan)
+            return np.where(matters, values[f], self._fill(f, 1)[0])
         rows = self.rows[: self.size]
         lo, hi = np.searchsorted(rows, k, "left"), np.searchsorted(rows, k, "right")
         out = self._fill(f, k + 1)[k:].repeat(self.n)
