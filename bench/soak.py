@@ -37,6 +37,10 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
     if kind == "paper_jitter":
         values = {**course, "base": str(rng.choice(["single_obstacle", "two_obstacles", "size_error"])),
                   "position_jitter_m": float(rng.uniform(0, 30))}
+    elif kind in ("boolean_field", "moving_field"):   # no length_m: a field length or a flight time instead
+        values = {**course, "density_per_km2": float(rng.uniform(0, 300)),
+                  **({"field_m": float(rng.uniform(100.0, 150.0))} if kind == "boolean_field" else
+                     {"window_s": float(rng.uniform(20.0, 40.0)), "mover_speed_mps": float(rng.uniform(0.5, 2.0))})}
     else:
         course["length_m"] = float(rng.uniform(100.0, 150.0))
         values = {"random_field": {"density_per_km2": float(rng.uniform(0, 300)), "half_width_m": 80.0, "radius_max_m": 15.0,

@@ -20,8 +20,9 @@ shared with the Gymnasium vector environment. Physics errors are read per episod
 MuJoCo warning counter that rose during the step (`Batch.warning`), or a non-finite state, ends that episode as
 `physics_error` with dm_control's message.
 
-Memory: the records of the episodes in flight, (13 + 9 x obstacles) x 8 bytes per control step of each, in blocks
-that grow as the episodes run (uav_mj.record); `iter_batch` hands each record over as its episode ends.
+Memory: the records of the episodes in flight, (13 + 9 x obstacles) x 8 bytes per control step of each (a big
+world's: 13 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the episodes run
+(uav_mj.record); `iter_batch` hands each record over as its episode ends.
 """
 
 from __future__ import annotations
