@@ -4,7 +4,7 @@ same numbers as storing everything.
 A 300-cylinder forest (more than record.SPARSE_OBSTACLES) flown for 120 s: its record keeps per-obstacle series
 only where an obstacle is in range or reported; the metrics equal those of the dense record (every obstacle in every
 row) and a brute-force closest approach along the flown path; the engines agree bit for bit; the console and the
-recording name the 10 closest obstacles. The committed 2000-cylinder file is what tasks/forest.py writes.
+recording name the closest obstacles (10 and 5). The committed 2000-cylinder file is what tasks/forest.py writes.
 """
 
 from __future__ import annotations
@@ -175,13 +175,13 @@ def test_console_names_the_closest_and_counts_the_rest(sparse: EpisodeRecord) ->
 def test_recording_logs_the_closest_obstacles_only(sparse: EpisodeRecord, tmp_path: Path) -> None:
     from rerun.chunk import RrdReader
 
-    from uav_mj.recording import save_recording
+    from uav_mj.recording import PLOTTED_CLOSEST, save_recording
 
     m = evaluate(sparse)
     path = save_recording(sparse, tmp_path / "forest.rrd", controller=LAW.label, params={}, metrics=m)
     entities = {chunk.entity_path for chunk in RrdReader(path).stream()}
     named = {e.split("/")[2] for e in entities if e.startswith("/sensor/")}
-    closest = sorted(m.obstacles, key=lambda o: o.min_clearance_m)[:LISTED]
+    closest = sorted(m.obstacles, key=lambda o: o.min_clearance_m)[:PLOTTED_CLOSEST]
     assert named == {o.name for o in closest}
     assert {"/state/clearance/nearest", "/control/obstacle_terms/all", "/world/obstacles"} <= entities
     assert path.stat().st_size < 2_000_000

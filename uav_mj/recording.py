@@ -36,8 +36,8 @@ Entity layout of one episode (timeline `sim_time`, a duration in seconds):
 A comparison (`save_comparison`) puts each law's series under `<law>/` (`<law>/state/heading`, ...) and its map
 entities under `world/<law>/` (`path`, `uav`), in the law's colour; the scene (`world/obstacles`, goal, grid) once.
 
-Big worlds (more than metrics.LIST_ALL obstacles): only the metrics.LISTED closest obstacles (by surface clearance;
-per law in a comparison) have `sensor/<name>/...`, `state/clearance/<name>`, `control/obstacle_terms/<name>`,
+Big worlds (more than metrics.LIST_ALL obstacles): only the PLOTTED_CLOSEST closest obstacles (by surface clearance;
+per law in a comparison; the summary names metrics.LISTED) have `sensor/<name>/...`, `state/clearance/<name>`, `control/obstacle_terms/<name>`,
 closest-approach segments, map labels and colours; the others are grey circles on the static map, and two series
 stand for all: `state/clearance/nearest` (every obstacle's nearest surface, from the path) and
 `control/obstacle_terms/all` (the sum of every obstacle's term). A sparse record's series (uav_mj.record) exist
@@ -1016,11 +1016,16 @@ def _arrow_m(scenario: Scenario) -> float:
     return max(ARROW_LENGTH_M, 0.05 * _scene_size(scenario))
 
 
+# A big world's plots and map show this many of its listed closest obstacles (their legends stay readable; the
+# summary panel names all metrics.LISTED).
+PLOTTED_CLOSEST = 5
+
+
 def _shown(metrics: EpisodeMetrics) -> list[int] | None:
-    """The obstacles with series of their own: all (None) in a world of up to metrics.LIST_ALL, else the listed
-    closest (metrics.listed)."""
+    """The obstacles with series of their own: all (None) in a world of up to metrics.LIST_ALL, else the
+    PLOTTED_CLOSEST closest (metrics.listed's first)."""
     named = listed([o.min_clearance_m for o in metrics.obstacles])
-    return None if len(named) == len(metrics.obstacles) else named
+    return None if len(named) == len(metrics.obstacles) else named[:PLOTTED_CLOSEST]
 
 
 def save_recording(record: EpisodeRecord, path: str | Path, *, controller: str, params: Mapping[str, Any],
