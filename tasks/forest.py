@@ -65,7 +65,7 @@ def reachable(scenario: Scenario, cell_m: float = 2.0) -> bool:
     """Whether a body of the UAV's radius can get from the start to the goal between the standing cylinders:
     a flood fill of the free cells of a grid over the scene (a cell is free when every point of it is farther than
     r_i + the UAV radius from every centre: conservative, so True means a path exists)."""
-    from scipy import ndimage
+    from scipy import ndimage   # scipy comes with dm_control
 
     u = scenario.uav
     pts = np.array([o.position for o in scenario.obstacles] + [u.start, scenario.goal.position], dtype=float)

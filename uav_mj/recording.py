@@ -37,11 +37,11 @@ A comparison (`save_comparison`) puts each law's series under `<law>/` (`<law>/s
 entities under `world/<law>/` (`path`, `uav`), in the law's colour; the scene (`world/obstacles`, goal, grid) once.
 
 Big worlds (more than metrics.LIST_ALL obstacles): only the PLOTTED_CLOSEST closest obstacles (by surface clearance;
-per law in a comparison; the summary names metrics.LISTED) have `sensor/<name>/...`, `state/clearance/<name>`, `control/obstacle_terms/<name>`,
-closest-approach segments, map labels and colours; the others are grey circles on the static map, and two series
-stand for all: `state/clearance/nearest` (every obstacle's nearest surface, from the path) and
-`control/obstacle_terms/all` (the sum of every obstacle's term). A sparse record's series (uav_mj.record) exist
-where the obstacle mattered only. The live stream logs no per-obstacle series for such a world.
+per law in a comparison; the summary names metrics.LISTED) have `sensor/<name>/...`, `state/clearance/<name>`,
+`control/obstacle_terms/<name>`, closest-approach segments, map labels and colours; the others are grey circles on
+the static map, and two series stand for all: `state/clearance/nearest` (every obstacle's nearest surface, from the
+path) and `control/obstacle_terms/all` (the sum of every obstacle's term). A sparse record's series (uav_mj.record)
+exist where the obstacle mattered only. The live stream logs no per-obstacle series for such a world.
 
 Rates. A 20-minute episode at the 20 Hz control rate is 22 500 rows per series, about 0.5 MB each in the .rrd,
 and a whole-episode plot a few hundred pixels wide cannot show them. So, by default:
