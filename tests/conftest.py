@@ -97,7 +97,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         elif "paper_runs" in getattr(item, "fixturenames", ()):   # flies every task under every law once
             item.add_marker(slow)
     stale = [t for t in SLOW if t.split("::")[0] in files and t not in found]
-    if stale and not config.getoption("keyword") and not config.getoption("markexpr").replace("not slow", "").strip():
+    whole_suite = not config.option.file_or_dir and not config.getoption("keyword")
+    if stale and whole_suite:
         raise pytest.UsageError(f"conftest.SLOW names tests that do not exist: {', '.join(stale)}")
 
 
