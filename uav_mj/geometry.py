@@ -66,15 +66,3 @@ def relative_segment_distance(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     denom = dx * dx + dy * dy
     t = np.where(denom > 0.0, (-(px * dx + py * dy) / np.where(denom > 0.0, denom, 1.0)).clip(0.0, 1.0), 0.0)
     return np.hypot(px + t * dx, py + t * dy)
-
-
-def path_min_distance(xy: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Minimum distance from each centre to a polyline xy (T, 2), segment by segment (exact on chords).
-
-    `centres` is (N, 2) for standing obstacles or (T, N, 2) for their positions at the polyline's times (moving
-    ones: the distance is then the closest approach of the relative motion, exact for constant velocities).
-    """
-    rel = xy[:, None, :] - centres                              # (T, N, 2): the UAV seen from each centre
-    if len(xy) == 1:
-        return np.hypot(rel[0, :, 0], rel[0, :, 1])
-    return relative_segment_distance(rel[:-1], rel[1:]).min(axis=0)
