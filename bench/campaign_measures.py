@@ -24,12 +24,12 @@ import time
 from functools import lru_cache
 
 from bench.measures import Bench, measure
-from tasks.backends import local_pool, local_ray, run_local, run_ray
-from tasks.campaign_spec import expand, spec_from_dict
+from tasks.campaign.backends import local_pool, local_ray, run_local, run_ray
+from tasks.campaign.spec import expand, spec_from_dict
 
 ROUNDS = 3          # interleaved rounds per phase (full run)
 QUICK_ROUNDS = 2    # --quick: half the episodes, still a best of two
-CHUNK = None        # episodes per task: the campaign CLI's default (tasks.backends._chunks: guided, for ENGINE)
+CHUNK = None        # episodes per task: the campaign CLI's default (tasks.campaign.backends._chunks: guided, for ENGINE)
 # The backends' scaling is measured on the reference engine, one episode per run_episode: the batched engine flies
 # a worker's whole task in one lockstep batch, whose cost hardly grows with its size, so splitting a small campaign
 # over two workers gains little there (the batched engine's own gain is C3).

@@ -24,9 +24,9 @@ from functools import lru_cache
 
 from bench.disturbance_overhead import disturbed
 from bench.measures import Bench, measure
-from tasks.backends import local_pool, run_local
-from tasks.campaign import DEFAULT_CAMPAIGN
-from tasks.campaign_spec import expand, load_spec
+from tasks.campaign.backends import local_pool, run_local
+from tasks.campaign.run import DEFAULT_CAMPAIGN
+from tasks.campaign.spec import expand, load_spec
 from uav_mj.batch import run_batch
 
 QUICK_SEEDS = 2

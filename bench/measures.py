@@ -27,8 +27,8 @@ from tasks.registry import TASKS
 from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.record import EpisodeRecord
-from uav_mj.recording import save_recording
+from uav_mj.outputs.record import EpisodeRecord
+from uav_mj.outputs.rrd import save_recording
 
 TASK, LAW = "two_obstacles", "expansion_rate"
 QUICK_TIME_LIMIT_S = 500.0  # --quick: the first 500 s of the 1126 s episode (past the first obstacle, x = 400 m)
@@ -215,7 +215,7 @@ class _RawCubemap:
 
 @measure("S1", "<=1.25")
 def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
-    from uav_mj.sensors import Camera
+    from uav_mj.sensing.camera import Camera
     from uav_mj import world as world_module
 
     scenario = _rendered(b.scenario)

@@ -1,5 +1,5 @@
-"""P7: env-steps per second of the vector environment on the batched engine (uav_mj.vector_env) with 64 lanes,
-against Gymnasium's `SyncVectorEnv` of 64 single environments (uav_mj.gym_env), in the same run.
+"""P7: env-steps per second of the vector environment on the batched engine (uav_mj.rl.vector_env) with 64 lanes,
+against Gymnasium's `SyncVectorEnv` of 64 single environments (uav_mj.rl.env), in the same run.
 
 Both are made by `gymnasium.make_vec` from the same id, reset with the same seed and stepped with the same actions
 (a small seeded turn per lane, so no lane collides in the window); the first steps are not timed. Interleaved

@@ -29,7 +29,7 @@ def rss_mb() -> float:
 
 def random_config(rng: np.random.Generator, i: int) -> dict:
     from controllers.registry import LAWS
-    from tasks.campaign_spec import episode_id
+    from tasks.campaign.spec import episode_id
     from tasks.generators import GENERATORS, make_params
     from uav_mj.params import as_dict
 
@@ -60,7 +60,7 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
 
 
 def soak_episodes(n: int, seed: int = 0, engine: str | None = None) -> tuple[float, dict[str, int], float]:
-    from tasks.campaign_episode import DEFAULT_ENGINE, run_configs
+    from tasks.campaign.episode import DEFAULT_ENGINE, run_configs
 
     rng = np.random.default_rng(seed)
     outcomes: dict[str, int] = {}

@@ -7,16 +7,16 @@
 
 Training: stable-baselines3's PPO (MlpPolicy, 2 x 64) on `--envs` lanes of the task's Gymnasium environment (flat
 observation, normalised action), the observations and rewards normalised by `VecNormalize`. `--engine vector` (the
-default) steps the lanes on the batched engine (uav_mj.vector_env, one mujoco.batch lockstep) through a small
+default) steps the lanes on the batched engine (uav_mj.rl.vector_env, one mujoco.batch lockstep) through a small
 adapter to SB3's VecEnv API; `--engine single` uses SB3's DummyVecEnv of single environments. Both fly the same
 episodes for the same seeds. Every reset of a lane draws a new episode seed, so a disturbed task shows the agent a
 new realisation each time.
 
 Evaluation: episode seeds EVAL_SEED0 .. EVAL_SEED0 + eval_seeds - 1 (never drawn in training, whose seeds are
 63-bit random numbers), the same for every policy: PPO acts deterministically in `UavEnv` (reset(seed=k)), the laws
-fly `run_batch` with `Scenario.seed = k` (the same episode: uav_mj.episodes). Each episode's record becomes a row of
-the campaign's metric columns (`tasks.campaign_episode.metrics_row`), and the rows are summarised as a campaign
-table is (`tasks.summarize`: rates with Wilson intervals, clearance, path excess, paired differences against the
+fly `run_batch` with `Scenario.seed = k` (the same episode: uav_mj.rl.episodes). Each episode's record becomes a row of
+the campaign's metric columns (`tasks.campaign.episode.metrics_row`), and the rows are summarised as a campaign
+table is (`tasks.campaign.summarize`: rates with Wilson intervals, clearance, path excess, paired differences against the
 expansion-rate law on the same seeds).
 
 Writes OUT/ppo_<task>.zip and OUT/vecnormalize_<task>.pkl (the policy and its normaliser), OUT/comparison.csv (one
@@ -42,12 +42,12 @@ if str(ROOT) not in sys.path:   # run from anywhere in a checkout
 
 import tasks.gym_envs  # noqa: E402  (registers the ids)
 from controllers.registry import LAWS, PAPER_LAWS  # noqa: E402
-from tasks.campaign_episode import metrics_row  # noqa: E402
+from tasks.campaign.episode import metrics_row  # noqa: E402
 from tasks.registry import LEARNING, get_task  # noqa: E402
-from tasks.results import _cell  # noqa: E402
-from tasks.summarize import render, summarize  # noqa: E402
+from tasks.campaign.results import _cell  # noqa: E402
+from tasks.campaign.summarize import render, summarize  # noqa: E402
 from uav_mj.batch import run_batch  # noqa: E402
-from uav_mj.gym_env import UavEnv  # noqa: E402
+from uav_mj.rl.env import UavEnv  # noqa: E402
 
 EVAL_SEED0 = 10_000
 

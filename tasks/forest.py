@@ -14,7 +14,7 @@ draw has none.
 
 The camera's `range` is 200 m by default: a forest hides what stands farther away (the geometric camera sees
 through trunks, so the range is what bounds what it reports). It also bounds what the record stores per obstacle
-(uav_mj/record.py: an obstacle's series are kept only while it is in range or reported): with the paper's
+(uav_mj/outputs/record.py: an obstacle's series are kept only while it is in range or reported): with the paper's
 1500 m, every obstacle of this forest is in range all the time.
 """
 

@@ -15,7 +15,7 @@ from typing import Sequence
 from controllers.registry import LAWS, PAPER_LAWS
 from tasks.disturbed import GALLERY
 from tasks.paper import two_obstacles
-from uav_mj.metrics import EpisodeMetrics
+from uav_mj.outputs.metrics import EpisodeMetrics
 
 SCENES = (two_obstacles, *GALLERY)
 
@@ -23,7 +23,7 @@ SCENES = (two_obstacles, *GALLERY)
 def fly(scene: str, law: str) -> EpisodeMetrics:
     from uav_mj.env import make_environment
     from uav_mj.episode import run_episode
-    from uav_mj.metrics import evaluate
+    from uav_mj.outputs.metrics import evaluate
 
     scenario = next(s for s in SCENES if s.name == scene)
     spec = LAWS[law]

@@ -22,9 +22,9 @@ import gymnasium
 
 from tasks.generators import generate, get_generator, make_params
 from tasks.registry import ALL_TASKS, get_task
-from uav_mj.episodes import Generator
-from uav_mj.gym_env import UavEnv
-from uav_mj.vector_env import UavVectorEnv
+from uav_mj.rl.episodes import Generator
+from uav_mj.rl.env import UavEnv
+from uav_mj.rl.vector_env import UavVectorEnv
 
 NAMESPACE = "uav_mj"
 GENERATED_SLOTS = 24   # random_field's defaults: Poisson(9) obstacles, more than 24 about once in 100 000 worlds
@@ -90,7 +90,7 @@ def register() -> list[str]:
 
     for name in ALL_TASKS:
         add(env_id(name), f"{here}:task_env", f"{here}:task_vector_env", task=name)
-    add(f"{NAMESPACE}/Scenario-v0", "uav_mj.gym_env:UavEnv", "uav_mj.vector_env:UavVectorEnv")
+    add(f"{NAMESPACE}/Scenario-v0", "uav_mj.rl.env:UavEnv", "uav_mj.rl.vector_env:UavVectorEnv")
     add(f"{NAMESPACE}/RandomField-v0", f"{here}:random_field_env", f"{here}:random_field_vector_env")
     add(f"{NAMESPACE}/Generator-v0", f"{here}:generator_env", f"{here}:generator_vector_env")
     return ids

@@ -108,8 +108,8 @@ def _scene(row: dict[str, str]) -> tuple:
 def protocol_scenes() -> set[tuple]:
     import tomllib
 
-    from tasks.campaign_spec import expand, spec_from_dict
-    from tasks.results import flatten
+    from tasks.campaign.spec import expand, spec_from_dict
+    from tasks.campaign.results import flatten
 
     data = tomllib.loads(PROTOCOL_FILE.read_text(encoding="utf-8"))
     return {_scene(flatten({"config": c, "metrics": {}})) for c in expand(spec_from_dict(data))}
@@ -269,8 +269,8 @@ def run(out: Path, workers: int = 2, laws: Sequence[str] | None = None, progress
     """Fly (or resume) the protocol into `<out>/leaderboard.csv`; (its path, the wall time in s)."""
     import tomllib
 
-    from tasks.campaign import run_campaign
-    from tasks.campaign_spec import expand, spec_from_dict
+    from tasks.campaign.run import run_campaign
+    from tasks.campaign.spec import expand, spec_from_dict
 
     data = tomllib.loads(PROTOCOL_FILE.read_text(encoding="utf-8"))
     if laws:
@@ -315,7 +315,7 @@ def _main(argv: Sequence[str] | None) -> int:
         return 0
     if args.workers < 1:
         raise InputError(f"--workers {args.workers} is invalid: must be >= 1")
-    from tasks.results import read_table
+    from tasks.campaign.results import read_table
 
     if args.results is not None:
         table, wall = args.results, None

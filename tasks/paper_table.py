@@ -17,7 +17,7 @@ from tasks.paper import (AS_FLOWN, AS_FLOWN_PARAMS, PAPER_MAX_HEADING_DEG, PAPER
                          SCENARIOS)
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.metrics import EpisodeMetrics, evaluate
+from uav_mj.outputs.metrics import EpisodeMetrics, evaluate
 from uav_mj.scenario import Scenario
 
 Results = dict[tuple[str, str], EpisodeMetrics]

@@ -62,7 +62,7 @@ def fly_figure(task: str, law_name: str):
 
 
 def plot_figure(number: int, record, law: str, path: Path) -> Path:
-    from uav_mj.metrics import evaluate
+    from uav_mj.outputs.metrics import evaluate
 
     plt = _pyplot()
     s = record.scenario
@@ -247,7 +247,7 @@ def _num(text: str) -> float:
 
 def leaderboard_section(out: Path, workers: int, results: Path | None = None) -> list[str]:
     from tasks import leaderboard
-    from tasks.results import read_table
+    from tasks.campaign.results import read_table
 
     where = out / "leaderboard"
     if results is None:
@@ -273,8 +273,8 @@ def leaderboard_section(out: Path, workers: int, results: Path | None = None) ->
 
 
 def campaign_section(results: Path, out: Path) -> list[str]:
-    from tasks.results import read_table
-    from tasks.summarize import rate_series, render, summarize
+    from tasks.campaign.results import read_table
+    from tasks.campaign.summarize import rate_series, render, summarize
 
     rows = read_table(results)
     lines = [f"## Campaign ({results})", "", f"{len(rows)} episodes.", ""]
@@ -332,8 +332,8 @@ def _main(argv: Sequence[str] | None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results = args.results
     if results is None and not args.no_campaign:
-        from tasks.campaign import DEFAULT_CAMPAIGN, run_campaign
-        from tasks.campaign_spec import expand, load_spec
+        from tasks.campaign.run import DEFAULT_CAMPAIGN, run_campaign
+        from tasks.campaign.spec import expand, load_spec
 
         spec = load_spec(args.campaign or DEFAULT_CAMPAIGN)
         results = out / "campaign" / f"{spec.name}.csv"

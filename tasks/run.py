@@ -24,15 +24,15 @@ from tasks import disturbed, moving, overrides
 from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from tasks.cli import Parser, check_writable_dir, guarded
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
-from uav_mj.expansion import ESTIMATORS
-from uav_mj.metrics import NEAR_MISS_M, listed
+from uav_mj.sensing.estimators import ESTIMATORS
+from uav_mj.outputs.metrics import NEAR_MISS_M, listed
 from uav_mj.params import as_dict, listing as params_listing
 from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
 
-RECORD_RATE_HZ = 2.0   # uav_mj.recording.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
+RECORD_RATE_HZ = 2.0   # uav_mj.outputs.rrd.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
 
 DEFAULT_OUT = Path("logs")
-LIVE_TIMEOUT_S = 3.0        # uav_mj.recording.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
+LIVE_TIMEOUT_S = 3.0        # uav_mj.outputs.rrd.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
 # rerun reads RUST_LOG once, on import: its gRPC client would log every failed send, where the live stream reports
 # one warning line itself.
 LIVE_RUST_LOG = "warn,re_grpc_client=off,re_sdk::recording_stream=off"
@@ -103,7 +103,7 @@ def _check_live(args: argparse.Namespace) -> None:
     if not (args.live_timeout > 0 and args.live_timeout < float("inf")):
         raise InputError(f"--live-timeout {args.live_timeout!r} is invalid: must be a number of seconds > 0")
     os.environ.setdefault("RUST_LOG", LIVE_RUST_LOG)
-    from uav_mj.recording import LiveStream
+    from uav_mj.outputs.rrd import LiveStream
 
     if args.connect is not None:
         try:
@@ -207,8 +207,8 @@ def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws
     """Every law on the same scenario and seed; one comparison recording, one summary JSON per law."""
     from uav_mj.env import make_environment
     from uav_mj.episode import run_episode
-    from uav_mj.metrics import evaluate
-    from uav_mj.summary import summary, write_json
+    from uav_mj.outputs.metrics import evaluate
+    from uav_mj.outputs.summary import summary, write_json
 
     stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
     bar = _progress(args, len(laws) * scenario.time_limit_s)
@@ -225,7 +225,7 @@ def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws
 
     recording_path, status = None, 0
     if not args.no_record:
-        from uav_mj.recording import Run, save_comparison
+        from uav_mj.outputs.rrd import Run, save_comparison
 
         runs = [Run(r, law.name, law.as_flown(p, scenario), param_units(law), as_dict(law.Params()))
                 for r, law, p in zip(records, laws, param_sets)]
@@ -265,7 +265,7 @@ def _fly_one(scenario: Scenario, law: Law, params: Any, args: argparse.Namespace
     """One law's episode, streamed live when asked (each law its own recording in the viewer)."""
     live = None
     if args.spawn or args.connect is not None:
-        from uav_mj.recording import LiveStream
+        from uav_mj.outputs.rrd import LiveStream
 
         live = LiveStream(scenario, spawn=args.spawn, connect=args.connect, name=name, timeout_s=args.live_timeout,
                           warn=lambda message: print(f"warning: {message}", file=sys.stderr))
@@ -341,8 +341,8 @@ def _main(argv: Sequence[str] | None) -> int:
                                  f"({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (headless), or MUJOCO_GL=disable "
                                  "for the geometric camera") from None
     from uav_mj.episode import run_episode
-    from uav_mj.metrics import evaluate
-    from uav_mj.summary import summary, write_json
+    from uav_mj.outputs.metrics import evaluate
+    from uav_mj.outputs.summary import summary, write_json
 
     if len(laws) > 1:
         return _fly_laws(args, scenario, task_name, laws, param_sets, rate_hz)
@@ -359,7 +359,7 @@ def _main(argv: Sequence[str] | None) -> int:
     metrics = evaluate(record, near_miss_m=args.near_miss_m)
     recording_path, status = None, 0
     if not args.no_record:
-        from uav_mj.recording import save_recording
+        from uav_mj.outputs.rrd import save_recording
 
         try:
             recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.label,

@@ -113,7 +113,7 @@ class PaperRun:
     task: str
     law: str
     env: Any                                   # dm_control control.Environment (wrapped policy)
-    record: Any                                # uav_mj.record.EpisodeRecord
+    record: Any                                # uav_mj.outputs.record.EpisodeRecord
     observations: list[dict[str, np.ndarray]] = field(default_factory=list)
 
 

@@ -24,7 +24,7 @@ from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.kernel import Steering
-from uav_mj.metrics import evaluate
+from uav_mj.outputs.metrics import evaluate
 from uav_mj.truth import Truth
 
 PI = math.pi

@@ -24,7 +24,7 @@ from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import ValidationError
 from uav_mj.observation import SteeringTerms
-from uav_mj.record import BLOCK_STEPS, EpisodeRecord
+from uav_mj.outputs.record import BLOCK_STEPS, EpisodeRecord
 from uav_mj.scenario import ESTIMATORS, Actuator, Goal, Gust, Obstacle, Scenario, SensorSpec, Sim, Uav, Wind
 
 SEED = 20261213

@@ -25,10 +25,10 @@ from uav_mj import record as record_module
 from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.metrics import LISTED, evaluate, path_geometry
-from uav_mj.record import _PER_OBSTACLE, _TRUTH, EpisodeRecord, ObstacleSeries
+from uav_mj.outputs.metrics import LISTED, evaluate, path_geometry
+from uav_mj.outputs.record import _PER_OBSTACLE, _TRUTH, EpisodeRecord, ObstacleSeries
 from uav_mj.scenario import Sim, load_scenario
-from uav_mj.summary import summary
+from uav_mj.outputs.summary import summary
 
 LAW = LAWS["expansion_rate"]
 RANGE_M = 80.0
@@ -114,7 +114,7 @@ def test_closest_approach_is_the_brute_force_one(sparse: EpisodeRecord) -> None:
 
 
 def test_path_geometry_in_pruned_blocks_equals_one_pass(sparse: EpisodeRecord, monkeypatch) -> None:
-    import uav_mj.metrics as metrics
+    import uav_mj.outputs.metrics as metrics
 
     pruned = path_geometry(sparse, 30.0, nearest=True)
     monkeypatch.setattr(metrics, "GEOMETRY_CHUNK", 1 << 40)   # the whole (T, N) arrays at once
@@ -175,7 +175,7 @@ def test_console_names_the_closest_and_counts_the_rest(sparse: EpisodeRecord) ->
 def test_recording_logs_the_closest_obstacles_only(sparse: EpisodeRecord, tmp_path: Path) -> None:
     from rerun.chunk import RrdReader
 
-    from uav_mj.recording import PLOTTED_CLOSEST, save_recording
+    from uav_mj.outputs.rrd import PLOTTED_CLOSEST, save_recording
 
     m = evaluate(sparse)
     path = save_recording(sparse, tmp_path / "forest.rrd", controller=LAW.label, params={}, metrics=m)

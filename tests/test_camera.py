@@ -1,4 +1,4 @@
-"""The rendered spherical camera (uav_mj/camera.py) against geometric truth: width and bearing accuracy in pixels at
+"""The rendered spherical camera (uav_mj/sensing/cubemap.py) against geometric truth: width and bearing accuracy in pixels at
 50-1500 m, at face centres, face edges and the +-180 deg seam; occlusion and partial occlusion; an obstacle split
 across two faces; the ring geometry and the extraction on synthetic rows (no GL); GL failures as one line.
 
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from uav_mj import world as world_module
-from uav_mj.camera import CubemapCamera, extract, pixel_size, ring_geometry
+from uav_mj.sensing.cubemap import CubemapCamera, extract, pixel_size, ring_geometry
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,7 +168,7 @@ def test_six_faces_measure_what_four_do():
 
 
 def test_panorama_shows_the_obstacle_where_it_is(single):
-    from uav_mj.camera import panorama_index
+    from uav_mj.sensing.cubemap import panorama_index
 
     camera, world = single
     place(world, 0, 100.0, math.radians(90.0))       # to the left
@@ -238,7 +238,7 @@ def test_no_gl_rendered_mode_fails_in_one_line_naming_mujoco_gl(tmp_path):
 def test_geometric_mode_never_loads_the_camera_module():
     code = ("import sys\nfrom tasks.registry import TASKS\nfrom uav_mj.env import make_environment\n"
             "env = make_environment(TASKS['two_obstacles']); env.reset(); env.step([0.0])\n"
-            "print('uav_mj.camera' in sys.modules)")
+            "print('uav_mj.sensing.cubemap' in sys.modules)")
     out = _run(code, "disable")
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from tasks.campaign import main, run_campaign
-from tasks.campaign_episode import NONDETERMINISTIC_COLUMNS
-from tasks.campaign_spec import build_scenario, expand, load_spec, spec_from_dict
-from tasks.results import read_table
+from tasks.campaign.run import main, run_campaign
+from tasks.campaign.episode import NONDETERMINISTIC_COLUMNS
+from tasks.campaign.spec import build_scenario, expand, load_spec, spec_from_dict
+from tasks.campaign.results import read_table
 from uav_mj.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,7 +103,7 @@ def test_bad_flags_rejected(tmp_path: Path, capsys) -> None:
 
 @pytest.mark.parametrize("n, workers", [(1, 1), (7, 2), (30, 2), (225, 2), (1000, 8)])
 def test_guided_chunks_cover_every_episode_once_big_first(n: int, workers: int) -> None:
-    from tasks.backends import _chunks
+    from tasks.campaign.backends import _chunks
 
     configs = [{"id": str(i)} for i in range(n)]
     parts = _chunks(configs, None, workers, engine="episode")
@@ -191,7 +191,7 @@ def test_local_pool_matches_in_process(tmp_path: Path, reference_table: Path) ->
 
 def test_ray_backend_matches_local_pool(tmp_path: Path, reference_table: Path) -> None:
     ray = pytest.importorskip("ray")
-    from tasks.backends import local_ray
+    from tasks.campaign.backends import local_ray
 
     spec = spec_from_dict(__import__("tomllib").loads(SMALL))
     with local_ray(2):
@@ -253,7 +253,7 @@ def test_validation_error_type() -> None:
 
 def test_scenario_round_trip_keeps_every_task() -> None:
     """Levels are applied through scenario_to_dict -> scenario_from_dict; that path must change nothing."""
-    from tasks.campaign_spec import apply_overrides, scenario_to_dict
+    from tasks.campaign.spec import apply_overrides, scenario_to_dict
     from tasks.registry import TASKS
     from uav_mj.scenario import scenario_from_dict
 

@@ -292,7 +292,7 @@ def test_record_rate_sets_the_rate_of_the_recording(tmp_path, capsys):
 
 
 def test_the_cli_default_rate_is_the_recordings():
-    from uav_mj import recording
+    from uav_mj.outputs import rrd as recording
 
     assert RECORD_RATE_HZ == recording.RECORD_RATE_HZ
 
@@ -387,8 +387,8 @@ def _interrupt(*args, **kwargs):
     raise KeyboardInterrupt
 
 
-@pytest.mark.parametrize("where", ["uav_mj.episode.run_episode", "uav_mj.recording._send_episode",
-                                   "uav_mj.summary.write_json"])
+@pytest.mark.parametrize("where", ["uav_mj.episode.run_episode", "uav_mj.outputs.rrd._send_episode",
+                                   "uav_mj.outputs.summary.write_json"])
 def test_ctrl_c_at_any_stage_leaves_no_output(where, tmp_path, capsys, monkeypatch):
     """Ctrl-C while flying, while saving the recording, or while writing the summary: one line, exit 130, and
     neither file (not a finished .rrd without its summary, nor a temporary file)."""

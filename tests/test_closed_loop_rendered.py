@@ -20,8 +20,8 @@ from controllers.registry import LAWS
 from tasks.registry import TASKS
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.metrics import evaluate
-from uav_mj.recording import save_recording
+from uav_mj.outputs.metrics import evaluate
+from uav_mj.outputs.rrd import save_recording
 
 LAW = LAWS["expansion_rate"]
 TOLERANCE = 0.15

@@ -15,7 +15,7 @@ from uav_mj import world as world_module
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.scenario import Actuator, Goal, Gust, Obstacle, Scenario, SensorSpec, Sim, Uav, Wind
-from uav_mj.wind import gust_velocity
+from uav_mj.disturbances.wind import gust_velocity
 
 # Fast: 20 m/s over 2 km, so every episode here is a few hundred control steps.
 BASE = Scenario(name="fast", goal=Goal(position=(2000.0, 0.0)), uav=Uav(speed=20.0), obstacles=(Obstacle(position=(800.0, 30.0), radius=40.0),),

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from uav_mj.dryden import (Dryden, DrydenParams, longitudinal_correlation, longitudinal_psd, low_altitude,
+from uav_mj.disturbances.dryden import (Dryden, DrydenParams, longitudinal_correlation, longitudinal_psd, low_altitude,
                            transverse_correlation, transverse_psd)
 from uav_mj.randomness import stream
 

@@ -2,7 +2,7 @@
 
 A 20 m cylinder approached (or left) in a straight line at constant speed, frames at 5 Hz, widths with Gaussian
 noise of 0.41 px at the default resolution (the quantisation noise of the rendered camera, 256 px per face: a pixel
-is 2/256 rad at a face centre). The bounds are the ones documented in uav_mj/expansion.py and docs/camera.md.
+is 2/256 rad at a face centre). The bounds are the ones documented in uav_mj/sensing/estimators.py and docs/camera.md.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uav_mj.expansion import ESTIMATORS, FiniteDifference, Kalman, LeastSquares, make_estimator
+from uav_mj.sensing.estimators import ESTIMATORS, FiniteDifference, Kalman, LeastSquares, make_estimator
 from uav_mj.scenario import ESTIMATORS as SCENARIO_ESTIMATORS
 
 R = 256

@@ -1,4 +1,4 @@
-"""The Gymnasium environments (uav_mj.gym_env, tasks.gym_envs): Gymnasium's and stable-baselines3's checkers pass
+"""The Gymnasium environments (uav_mj.rl.env, tasks.gym_envs): Gymnasium's and stable-baselines3's checkers pass
 with no warning on every registered id, the spaces hold what they say, the episode ends as the Task says
 (terminated, truncated, info), the map is a real picture, bad input names the field, and the short learning tasks
 are flyable by the three laws."""
@@ -19,9 +19,9 @@ from tasks.learning import two_obstacles_short
 from tasks.registry import LEARNING
 from uav_mj.batch import run_batch
 from uav_mj.errors import InputError, ValidationError
-from uav_mj.gym_env import UavEnv
-from uav_mj.metrics import EpisodeMetrics
-from uav_mj.topdown import GOAL, OBSTACLE, TRACK
+from uav_mj.rl.env import UavEnv
+from uav_mj.outputs.metrics import EpisodeMetrics
+from uav_mj.rl.topdown import GOAL, OBSTACLE, TRACK
 
 SHORT = "uav_mj/TwoObstaclesShort-v0"
 # Small worlds keep the generated ids' checks quick.

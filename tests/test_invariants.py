@@ -18,7 +18,7 @@ from tasks.registry import TASKS
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.observation import OBSERVATION_FIELDS
-from uav_mj.record import EpisodeRecord
+from uav_mj.outputs.record import EpisodeRecord
 from uav_mj.task import OUTCOMES, PHYSICS_ERROR
 
 PAIRS = [(task, law) for task in sorted(TASKS) for law in sorted(PAPER_LAWS)]

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tasks import leaderboard
-from tasks.results import read_table
+from tasks.campaign.results import read_table
 from uav_mj.errors import InputError
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -17,12 +17,12 @@ from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import ValidationError
-from uav_mj.metrics import evaluate
-from uav_mj import recording
-from uav_mj.camera import CubemapCamera
-from uav_mj.recording import LiveStream, save_recording
+from uav_mj.outputs.metrics import evaluate
+from uav_mj.outputs import rrd as recording
+from uav_mj.sensing.cubemap import CubemapCamera
+from uav_mj.outputs.rrd import LiveStream, save_recording
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, scenario_from_dict
-from uav_mj.sensors import true_geometry
+from uav_mj.sensing.camera import true_geometry
 from uav_mj.world import build, obstacle_geom_name
 
 from test_batch import assert_records_identical

@@ -29,12 +29,12 @@ import rerun.blueprint as rrb
 from controllers.registry import LAWS
 from uav_mj.params import as_dict
 from tasks.paper import two_obstacles
-from uav_mj import recording
+from uav_mj.outputs import rrd as recording
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import InputError
-from uav_mj.record import EpisodeRecord
-from uav_mj.recording import LiveStream, Run, save_comparison, save_recording
+from uav_mj.outputs.record import EpisodeRecord
+from uav_mj.outputs.rrd import LiveStream, Run, save_comparison, save_recording
 from uav_mj.scenario import SensorSpec, Sim
 
 os.environ.setdefault("CI", "1")   # the rerun executable sends no usage data under CI

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tasks.campaign import run_campaign
-from tasks.campaign_episode import fly
-from tasks.campaign_spec import expand, spec_from_dict
+from tasks.campaign.run import run_campaign
+from tasks.campaign.episode import fly
+from tasks.campaign.spec import expand, spec_from_dict
 from tasks.report import campaign_section, main, plot_check, plot_figure
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -18,7 +18,7 @@ from tasks.learning import two_obstacles_short, two_obstacles_short_disturbed
 from test_batch import assert_records_identical
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.gym_env import UavEnv
+from uav_mj.rl.env import UavEnv
 
 DISTURBED = "uav_mj/TwoObstaclesShortDisturbed-v0"
 STEPS = 80

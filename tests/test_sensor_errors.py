@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from uav_mj.scenario import SensorSpec
-from uav_mj.sensor_errors import DRAW_BLOCK, SensorErrors
-from uav_mj.sensors import SensorReading
+from uav_mj.sensing.sensor_errors import DRAW_BLOCK, SensorErrors
+from uav_mj.sensing.camera import SensorReading
 
 SPECS = [
     SensorSpec(bearing_noise_deg=0.05, bearing_bias_deg=0.01, width_noise_deg=0.001, latency_s=0.1,

@@ -1,5 +1,5 @@
-"""The vector environment on the batched engine (uav_mj.vector_env) against Gymnasium's SyncVectorEnv of single
-environments (uav_mj.gym_env) given the same seeds and actions: every observation, reward, termination and
+"""The vector environment on the batched engine (uav_mj.rl.vector_env) against Gymnasium's SyncVectorEnv of single
+environments (uav_mj.rl.env) given the same seeds and actions: every observation, reward, termination and
 truncation bit-identical, through next-step autoresets, TimeLimit truncations, collisions, new generated worlds,
 partial resets and a physics error; and the episode records in the final infos identical field by field."""
 
@@ -12,7 +12,7 @@ import pytest
 import tasks.gym_envs  # noqa: F401  (registers the ids)
 from test_batch import assert_records_identical
 from uav_mj.errors import ValidationError
-from uav_mj.record import EXTEND_ROWS
+from uav_mj.outputs.record import EXTEND_ROWS
 
 SHORT = "uav_mj/TwoObstaclesShortDisturbed-v0"
 

@@ -24,7 +24,7 @@ _EXPORTS = {
     "load_scenario": "uav_mj.scenario", "Scenario": "uav_mj.scenario",
     "make_environment": "uav_mj.env", "run_episode": "uav_mj.episode",
     "run_batch": "uav_mj.batch", "iter_batch": "uav_mj.batch",
-    "evaluate": "uav_mj.metrics",
+    "evaluate": "uav_mj.outputs.metrics",
 }
 __all__ = sorted(_EXPORTS)
 

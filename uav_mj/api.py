@@ -14,8 +14,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from uav_mj.metrics import NEAR_MISS_M, EpisodeMetrics
-from uav_mj.record import EpisodeRecord
+from uav_mj.outputs.metrics import NEAR_MISS_M, EpisodeMetrics
+from uav_mj.outputs.record import EpisodeRecord
 from uav_mj.scenario import Scenario
 
 
@@ -52,9 +52,9 @@ def fly(scenario: Scenario | str | Path, law: Any = "expansion_rate", *, rrd: st
     from controllers.registry import get_law
     from uav_mj.env import make_environment
     from uav_mj.episode import run_episode
-    from uav_mj.metrics import evaluate
+    from uav_mj.outputs.metrics import evaluate
     from uav_mj.params import from_mapping
-    from uav_mj.summary import summary
+    from uav_mj.outputs.summary import summary
 
     s, name = resolve_scenario(scenario)
     law = get_law(law) if isinstance(law, str) else law
@@ -63,7 +63,7 @@ def fly(scenario: Scenario | str | Path, law: Any = "expansion_rate", *, rrd: st
     metrics = evaluate(record, near_miss_m=near_miss_m)
     path = None
     if rrd is not None:
-        from uav_mj.recording import save_recording
+        from uav_mj.outputs.rrd import save_recording
 
         path = save_recording(record, rrd, controller=law.label, params=law.as_flown(p, s))
     data = summary(name, law.name, law.as_flown(p, s), metrics, None if path is None else str(path), s, record.error,

@@ -22,7 +22,7 @@ MuJoCo warning counter that rose during the step (`Batch.warning`), or a non-fin
 
 Memory: the records of the episodes in flight, (13 + 9 x obstacles) x 8 bytes per control step of each (a big
 world's: 13 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the episodes run
-(uav_mj.record); `iter_batch` hands each record over as its episode ends.
+(uav_mj.outputs.record); `iter_batch` hands each record over as its episode ends.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from uav_mj.kernel import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT, PolicySpec, Steering, is_single_policy
 from uav_mj.lockstep import Lockstep, group_key
-from uav_mj.record import EpisodeRecord
+from uav_mj.outputs.record import EpisodeRecord
 from uav_mj.scenario import Scenario
 
 __all__ = ["run_batch", "iter_batch", "group_key"]

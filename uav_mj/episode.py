@@ -8,7 +8,7 @@ import numpy as np
 from dm_control.rl import control
 
 from uav_mj.observation import Observation
-from uav_mj.record import EpisodeRecord, LaneView
+from uav_mj.outputs.record import EpisodeRecord, LaneView
 from uav_mj.task import PHYSICS_ERROR, TIMEOUT, UavTask
 
 Agent = Callable[[Observation], float]

@@ -6,7 +6,7 @@ Every front drives this one kernel, so no rule of an episode exists twice:
 - the dm_control Task (`uav_mj.task`, one lane): dm_control steps the physics, checks MuJoCo's warnings and owns
   the time limit; the kernel does the rest;
 - the batched runner (`uav_mj.batch`, many lanes on one `mujoco.batch.Batch`): the campaign default;
-- the Gymnasium vector environment (`uav_mj.vector_env`, the same Batch side, `uav_mj.lockstep`), whose lanes
+- the Gymnasium vector environment (`uav_mj.rl.vector_env`, the same Batch side, `uav_mj.lockstep`), whose lanes
   start a new episode when theirs ends (`extend`) and let the finished one go (`forget`).
 A lane is one episode: its scenario's obstacles fill the first of `slots` obstacle slots, the rest is padding that
 is never visible, never hit and has finite values. Every operation is elementwise over lanes (reductions run only
@@ -26,15 +26,15 @@ from typing import Any, Callable, Sequence, Union
 
 import numpy as np
 
-from uav_mj.expansion import Estimators
+from uav_mj.sensing.estimators import Estimators
 from uav_mj.geometry import positions_at, relative_segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
-from uav_mj.record import EpisodeRecord, RecordBuffer
+from uav_mj.outputs.record import EpisodeRecord, RecordBuffer
 from uav_mj.scenario import Scenario, SensorSpec, Wind
-from uav_mj.sensor_errors import SensorErrors, active as sensor_errors_active
-from uav_mj.sensors import Camera, SensorReading
+from uav_mj.sensing.sensor_errors import SensorErrors, active as sensor_errors_active
+from uav_mj.sensing.camera import Camera, SensorReading
 from uav_mj.truth import Truth
-from uav_mj.wind import WindField
+from uav_mj.disturbances.wind import WindField
 from uav_mj.world import StateLayout, turn_rate_limit
 
 REACHED_GOAL, COLLISION, TIMEOUT, PHYSICS_ERROR = "reached_goal", "collision", "timeout", "physics_error"
@@ -235,7 +235,7 @@ class Kernel:
     def reseed(self, seeds: Sequence[int]) -> None:
         """Give the lanes new episode seeds before `start`: every random source of lane i then draws from
         seeds[i] (randomness.stream), and the records carry the scenarios with these seeds. What a front that draws
-        a new realisation per reset calls (uav_mj.task, uav_mj.vector_env)."""
+        a new realisation per reset calls (uav_mj.task, uav_mj.rl.vector_env)."""
         self.scenarios = [s if s.seed == seed else replace(s, seed=int(seed))
                           for s, seed in zip(self.scenarios, seeds)]
         self.lanes.seed = np.array([s.seed for s in self.scenarios], dtype=np.int64)
@@ -470,7 +470,7 @@ class Kernel:
                                     ("true_distance", reading.true_distance), ("true_bearing", reading.true_bearing),
                                     ("true_width", reading.true_width), ("true_width_rate", reading.true_width_rate)):
             blk[field][r, flat] = values(per_obstacle)
-        if len(record.sparse_lanes):   # big worlds: only the obstacles that matter (uav_mj.record)
+        if len(record.sparse_lanes):   # big worlds: only the obstacles that matter (uav_mj.outputs.record)
             record.sparse_state(self.k, {
                 "visible": reading.visible, "bearing": reading.bearing, "width": reading.width,
                 "width_rate": self.width_rate, "true_distance": reading.true_distance,

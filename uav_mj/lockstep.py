@@ -1,5 +1,5 @@
 """Simulations in lockstep on one `mujoco.batch.Batch`, each flying one episode at a time: the physics side that the
-many-lane fronts share (`uav_mj.batch.run_batch`, which flies a queue of episodes, and `uav_mj.vector_env`, the
+many-lane fronts share (`uav_mj.batch.run_batch`, which flies a queue of episodes, and `uav_mj.rl.vector_env`, the
 Gymnasium vector environment, which auto-resets its lanes).
 
 A `Lockstep` owns the Batch of one model structure and control period (`group_key`), the per-simulation model fields

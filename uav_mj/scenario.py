@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from uav_mj.errors import ValidationError, unknown_choice, unknown_key
-from uav_mj.expansion import ESTIMATORS
+from uav_mj.sensing.estimators import ESTIMATORS
 from uav_mj.params import (NAME_PATTERN, from_mapping, integer, mat2, name, name_from_file, nonnegative, number,
                            param, positive, read_toml, vec2, whole_multiple)
 

@@ -40,7 +40,7 @@ Big worlds (more than metrics.LIST_ALL obstacles): only the PLOTTED_CLOSEST clos
 per law in a comparison; the summary names metrics.LISTED) have `sensor/<name>/...`, `state/clearance/<name>`,
 `control/obstacle_terms/<name>`, closest-approach segments, map labels and colours; the others are grey circles on
 the static map, and two series stand for all: `state/clearance/nearest` (every obstacle's nearest surface, from the
-path) and `control/obstacle_terms/all` (the sum of every obstacle's term). A sparse record's series (uav_mj.record)
+path) and `control/obstacle_terms/all` (the sum of every obstacle's term). A sparse record's series (uav_mj.outputs.record)
 exist where the obstacle mattered only. The live stream logs no per-obstacle series for such a world.
 
 Rates. A 20-minute episode at the 20 Hz control rate is 22 500 rows per series, about 0.5 MB each in the .rrd,
@@ -99,8 +99,8 @@ import rerun.blueprint as rrb
 
 from uav_mj.errors import InputError
 from uav_mj.geometry import positions_at
-from uav_mj.metrics import LIST_ALL, EpisodeMetrics, PathGeometry, evaluate, listed, path_geometry
-from uav_mj.record import EpisodeRecord, LaneView, ObstacleSeries
+from uav_mj.outputs.metrics import LIST_ALL, EpisodeMetrics, PathGeometry, evaluate, listed, path_geometry
+from uav_mj.outputs.record import EpisodeRecord, LaneView, ObstacleSeries
 from uav_mj.scenario import Obstacle, Scenario
 
 APP_ID = "uav-mj"
@@ -605,7 +605,7 @@ def _log_scene(rec: rr.RecordingStream, scenario: Scenario, frame: _MapFrame | N
         _log_series_style(rec, _live_series(scenario))
 
 
-_PANORAMA_W, _PANORAMA_H = 360, 60   # uav_mj.camera.panorama_index's defaults: 1 deg/px
+_PANORAMA_W, _PANORAMA_H = 360, 60   # uav_mj.sensing.cubemap.panorama_index's defaults: 1 deg/px
 
 
 def _log_camera_ticks(rec: rr.RecordingStream) -> None:

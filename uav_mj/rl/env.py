@@ -4,14 +4,14 @@ Gymnasium's API. One implementation: it steps the same Task, so its episodes are
 
 `UavEnv(scenario, slots=None, normalize_action=True, flatten=False, render_mode=None)`:
 - `scenario`: a `Scenario`, a scenario file path, or a callable `episode seed -> Scenario` (a new world every reset;
-  `slots` then required). Episode seeds: uav_mj.episodes (`reset(seed=s)` flies episode seed s; `reset()` draws the
+  `slots` then required). Episode seeds: uav_mj.rl.episodes (`reset(seed=s)` flies episode seed s; `reset()` draws the
   next from `np_random`).
-- spaces: uav_mj.gym_spaces (bounded float32; a Dict of shape-(1,) and shape-(slots,) arrays, or flat).
+- spaces: uav_mj.rl.spaces (bounded float32; a Dict of shape-(1,) and shape-(slots,) arrays, or flat).
 - reward: the Task's (`Kernel.judge`). `terminated`: goal reached, collision, or a physics error (MuJoCo's warning;
   reward 0, the last observation); `truncated`: the scenario's time limit (dm_control's rule).
 - info: on reset `episode_seed` and `scenario` (the one flown); at an episode's end also `outcome`, `error`,
-  `metrics` (uav_mj.metrics.evaluate) and `record` (the EpisodeRecord).
-- `render_mode="rgb_array"`: a top-down map of the episode so far (uav_mj.topdown).
+  `metrics` (uav_mj.outputs.metrics.evaluate) and `record` (the EpisodeRecord).
+- `render_mode="rgb_array"`: a top-down map of the episode so far (uav_mj.rl.topdown).
 """
 
 from __future__ import annotations
@@ -24,13 +24,13 @@ import numpy as np
 from dm_control.rl import control
 
 from uav_mj.env import make_environment
-from uav_mj.episodes import Episodes, Source, check_seed
+from uav_mj.rl.episodes import Episodes, Source, check_seed
 from uav_mj.errors import ValidationError
-from uav_mj.gym_spaces import Converter, action_space, observation_space
+from uav_mj.rl.spaces import Converter, action_space, observation_space
 from uav_mj.kernel import PHYSICS_ERROR, TIMEOUT
-from uav_mj.metrics import evaluate
+from uav_mj.outputs.metrics import evaluate
 from uav_mj.scenario import Scenario, load_scenario
-from uav_mj.topdown import draw
+from uav_mj.rl.topdown import draw
 
 RENDER_MODES = ("rgb_array",)
 RENDER_SIZE = (400, 600)   # px (height, width)

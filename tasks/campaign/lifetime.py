@@ -4,7 +4,7 @@
   when it is gone; on Linux the kernel also kills it when its parent, the forkserver, dies (PR_SET_PDEATHSIG). The
   forkserver and multiprocessing's resource tracker exit by themselves once no worker holds their pipes open.
 - Ray (`Reaper`): a local instance's daemons fate-share with the raylet, but its agents wait ~60 s on the dead GCS
-  before exiting. `python -m tasks.lifetime DRIVER_PID [FOLDER]` runs beside the driver, notes every Ray process
+  before exiting. `python -m tasks.campaign.lifetime DRIVER_PID [FOLDER]` runs beside the driver, notes every Ray process
   (`_is_ray`) among the driver's descendants started since it began, and when the driver's pipe to it closes (at
   `Reaper.stop()` after `ray.shutdown()`, or when the driver dies) kills those still running and removes FOLDER
   (Ray's session files). It needs psutil (a dependency of ray).
@@ -77,7 +77,7 @@ class Reaper:
         path = os.environ.get("PYTHONPATH")
         env = {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
         # The pipe's write end stays in this process only (not inheritable): its EOF is this process's death.
-        self._proc = subprocess.Popen([sys.executable, "-m", "tasks.lifetime", str(os.getpid()),
+        self._proc = subprocess.Popen([sys.executable, "-m", "tasks.campaign.lifetime", str(os.getpid()),
                                        *([remove] if remove else [])],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
                                       start_new_session=True)   # a Ctrl-C meant for the driver spares it

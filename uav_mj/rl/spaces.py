@@ -70,7 +70,7 @@ def action_space(limit: float, normalize: bool) -> spaces.Box:
 
 class Converter:
     """Kernel observations (a leading lane axis) -> the space's arrays, elementwise, so one lane converts to the
-    same bits alone (uav_mj.gym_env) or among many (uav_mj.vector_env)."""
+    same bits alone (uav_mj.rl.env) or among many (uav_mj.rl.vector_env)."""
 
     def __init__(self, slots: int, flatten: bool) -> None:
         self.flatten = flatten

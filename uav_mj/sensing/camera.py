@@ -66,7 +66,7 @@ class Camera:
     """The spherical cameras of M lanes (episodes): each lane's backend run at its sensor rate.
 
     `read` is called every control step. A lane takes a frame every `every[i]`-th call of its episode (geometric: exact widths
-    within range; rendered: `uav_mj.camera.CubemapCamera`, imported only then, so the geometric camera never starts
+    within range; rendered: `uav_mj.sensing.cubemap.CubemapCamera`, imported only then, so the geometric camera never starts
     OpenGL; one lane at a time); in between it holds its last frame's measurement (zero-order hold) while the truth
     fields stay current. On rendered frames every PANORAMA_PERIOD_S, `panoramas` holds a lane's segmentation
     panorama for the recording.
@@ -83,7 +83,7 @@ class Camera:
         self._panorama_every = np.ones(len(scenarios), dtype=int)
         for i, s in enumerate(scenarios):
             if s.sensor.rendered:
-                from uav_mj.camera import CubemapCamera, panorama_index
+                from uav_mj.sensing.cubemap import CubemapCamera, panorama_index
 
                 w = worlds[i]
                 backend = CubemapCamera(w.model, w.obstacle_geoms, s.sensor.resolution, s.sensor.faces)

@@ -2,7 +2,7 @@
 (uav_mj.lockstep), stepped in lockstep, with Gymnasium's default autoreset mode, next-step
 (`metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP`).
 
-Lane i is sub-environment i, and its episodes are those of a `UavEnv` (uav_mj.gym_env) given the same seeds and
+Lane i is sub-environment i, and its episodes are those of a `UavEnv` (uav_mj.rl.env) given the same seeds and
 actions, bit for bit (tests/test_vector_env.py): `reset(seed=s)` seeds lane i with s + i (a list: one seed per
 lane), and each lane draws its next episodes from its own `np_random`, exactly as `SyncVectorEnv` of N `UavEnv`s.
 
@@ -28,15 +28,15 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uav_mj.episodes import Episodes, Source, check_seed
+from uav_mj.rl.episodes import Episodes, Source, check_seed
 from uav_mj.errors import ValidationError
-from uav_mj.gym_env import RENDER_MODES, RENDER_SIZE, check_options, resolve
-from uav_mj.gym_spaces import Converter, action_space, observation_space, sizes
+from uav_mj.rl.env import RENDER_MODES, RENDER_SIZE, check_options, resolve
+from uav_mj.rl.spaces import Converter, action_space, observation_space, sizes
 from uav_mj.kernel import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT, Kernel
 from uav_mj.lockstep import Lockstep
-from uav_mj.metrics import evaluate
+from uav_mj.outputs.metrics import evaluate
 from uav_mj.scenario import Scenario
-from uav_mj.topdown import draw
+from uav_mj.rl.topdown import draw
 
 
 class UavVectorEnv(VectorEnv):

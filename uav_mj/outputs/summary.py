@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from uav_mj.difficulty import difficulty
-from uav_mj.metrics import EpisodeMetrics
+from uav_mj.outputs.metrics import EpisodeMetrics
 from uav_mj.scenario import Scenario
-from uav_mj.sensor_errors import ERROR_FIELDS
+from uav_mj.sensing.sensor_errors import ERROR_FIELDS
 
 
 def versions() -> dict[str, str]:

@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from uav_mj.geometry import relative_segment_distance, wrap_angle
-from uav_mj.record import EpisodeRecord
+from uav_mj.outputs.record import EpisodeRecord
 
 # Near-miss threshold on the surface clearance (UAV centre to obstacle surface), m: the default UAV radius (5 m) plus
 # 5 m, i.e. the two bodies within 5 m of touching. `evaluate(record, near_miss_m=...)` sets another.

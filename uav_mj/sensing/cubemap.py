@@ -22,7 +22,7 @@ How it works (docs/camera.md):
   seam, or cut in two by a nearer one, is handled; a partially occluded obstacle reports its visible part; a fully
   hidden one is not visible.
 
-GL is needed only here: `uav_mj.sensors` imports this module lazily, so the geometric camera never starts OpenGL.
+GL is needed only here: `uav_mj.sensing.camera` imports this module lazily, so the geometric camera never starts OpenGL.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Monte Carlo campaigns: `python -m tasks.campaign [CAMPAIGN.toml] [options]` and `--summarize RESULTS.csv`.
 
-Runs laws x generators x disturbance levels x seeds (tasks/campaign_spec.py), appending each finished episode to
+Runs laws x generators x disturbance levels x seeds (tasks/campaign/spec.py), appending each finished episode to
 `<out>/<name>.csv` at once; a rerun skips every episode already in the table (the key is a hash of its full
 configuration), so a killed campaign loses nothing finished. Exit 0 when done, 2 on bad input (one line).
 """
@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from tasks.campaign_episode import DEFAULT_ENGINE, ENGINES, RECORD_MODES
-from tasks.campaign_spec import CampaignSpec, campaign_data, expand, load_spec, spec_from_dict
+from tasks.campaign.episode import DEFAULT_ENGINE, ENGINES, RECORD_MODES
+from tasks.campaign.spec import CampaignSpec, campaign_data, expand, load_spec, spec_from_dict
 from tasks.cli import Parser, check_writable_dir, guarded
 from uav_mj.errors import InputError
 
@@ -99,8 +99,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(listing())
         return 0
     if args.summarize is not None:
-        from tasks.summarize import render, summarize
-        from tasks.results import read_table
+        from tasks.campaign.summarize import render, summarize
+        from tasks.campaign.results import read_table
 
         print(render(summarize(read_table(args.summarize))))
         return 0
@@ -127,8 +127,8 @@ def run_campaign(configs: list[dict[str, Any]], path: Path, *, workers: int = 1,
                  chunk: int | None = None, limit: int | None = None, progress: bool = False,
                  engine: str = DEFAULT_ENGINE) -> tuple[int, int]:
     """Run every configuration not yet in the table at `path`; returns (episodes run now, rows in the table)."""
-    from tasks.backends import run_local, run_ray
-    from tasks.results import columns, open_table
+    from tasks.campaign.backends import run_local, run_ray
+    from tasks.campaign.results import columns, open_table
 
     table, done = open_table(path, columns(configs))
     todo = [c for c in configs if c["id"] not in done]

@@ -2,7 +2,7 @@
 
 Columns: `id` (stable hash of the episode's full configuration), `generator`, `kind`, `level`, `seed`, `law`, then
 every generator parameter as `gen.<name>`, every law parameter as `law.<name>`, every disturbance override as
-`dist.<section>.<key>` (empty where a row has none), then the metrics (tasks/campaign_episode.py METRIC_COLUMNS).
+`dist.<section>.<key>` (empty where a row has none), then the metrics (tasks/campaign/episode.py METRIC_COLUMNS).
 Floats are written with `repr`, so reading a table back gives the exact numbers.
 
 Crash safety: a row is one `write` of a whole line followed by flush + fsync. A kill mid-write can leave only a
@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable
 
-from tasks.campaign_episode import METRIC_COLUMNS
+from tasks.campaign.episode import METRIC_COLUMNS
 from uav_mj.errors import InputError
 
 KEY_COLUMNS = ("id", "generator", "kind", "level", "seed", "law")

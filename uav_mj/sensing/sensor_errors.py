@@ -22,7 +22,7 @@ import numpy as np
 from uav_mj.geometry import wrap_angle
 from uav_mj.randomness import stream
 from uav_mj.scenario import SensorSpec
-from uav_mj.sensors import SensorReading
+from uav_mj.sensing.camera import SensorReading
 
 DRAW_BLOCK = 1024   # control steps of numbers drawn per refill (the same numbers as one draw per step, cheaper)
 

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from uav_mj.dryden import Dryden, DrydenParams, low_altitude
+from uav_mj.disturbances.dryden import Dryden, DrydenParams, low_altitude
 from uav_mj.randomness import stream
 from uav_mj.scenario import Gust, Wind
 

@@ -12,8 +12,8 @@ import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, Iterator
 
-from tasks.campaign_episode import DEFAULT_ENGINE, run_configs
-from tasks.lifetime import Reaper, follow_driver
+from tasks.campaign.episode import DEFAULT_ENGINE, run_configs
+from tasks.campaign.lifetime import Reaper, follow_driver
 from uav_mj.errors import InputError
 
 BACKENDS = ("local", "ray")
@@ -40,7 +40,7 @@ def _chunks(configs: list[dict[str, Any]], size: int | None, workers: int,
 
 def local_pool(workers: int) -> ProcessPoolExecutor:
     """The local backend's worker pool. forkserver: workers start from a clean interpreter, never a fork of a
-    process holding MuJoCo/GL state. Each worker exits when this process does, however it dies (tasks/lifetime.py)."""
+    process holding MuJoCo/GL state. Each worker exits when this process does, however it dies (tasks/campaign/lifetime.py)."""
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"),
                                initializer=follow_driver, initargs=(os.getpid(),))
 
@@ -49,7 +49,7 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
 def local_ray(cpus: int) -> Iterator[None]:
     """A local Ray instance for the duration of the block, leaving nothing behind: its session files go to a fresh
     temporary folder, removed at the end (not /tmp/ray/session_*), and a reaper kills its processes at the end, or
-    when this process dies without shutting it down (tasks/lifetime.py)."""
+    when this process dies without shutting it down (tasks/campaign/lifetime.py)."""
     import ray
 
     # Short: Ray's unix sockets live in it, and their paths may not exceed 107 bytes.

@@ -10,7 +10,7 @@ camera (visible, or any measurement, estimate or steering term not 0) — as an 
 measurements, estimate and term are the defaults the camera and the laws give an unseen obstacle (not visible, 0,
 exactly: an entry that is not is stored) and its truth is not kept (NaN). Memory then follows the steps flown times
 the obstacles in range, not the steps times the world. What the path alone decides (each obstacle's closest
-approach, its side, time to collision, near misses) needs no per-obstacle series: uav_mj.metrics computes it
+approach, its side, time to collision, near misses) needs no per-obstacle series: uav_mj.outputs.metrics computes it
 from the path and the scenario, exactly, for every obstacle.
 """
 
@@ -420,7 +420,7 @@ class RecordBuffer:
 
     def forget(self, episodes: Sequence[int]) -> None:
         """These episodes (finished, their records taken) are never read again: what only they hold goes, so a
-        buffer that takes new episodes without end (uav_mj.vector_env) holds only what the flying ones need."""
+        buffer that takes new episodes without end (uav_mj.rl.vector_env) holds only what the flying ones need."""
         for e in np.asarray(episodes, dtype=int).tolist():
             self._finished.add(e)
             self.scenarios[e] = None
@@ -498,7 +498,7 @@ class RecordBuffer:
 
 class LaneView:
     """One lane's rows as they grow, read-only: `arrays[field][k]` (and `[k, i]` per obstacle), `rows`, `scenario`.
-    What a live viewer reads during an episode (uav_mj.recording.LiveStream)."""
+    What a live viewer reads during an episode (uav_mj.outputs.rrd.LiveStream)."""
 
     def __init__(self, buffer: RecordBuffer, lane: int) -> None:
         self._buffer, self._lane = buffer, lane

@@ -16,13 +16,13 @@ import numpy as np
 
 from controllers.registry import get_law, param_units
 from uav_mj.params import from_mapping
-from tasks.campaign_spec import build_scenario
+from tasks.campaign.spec import build_scenario
 from uav_mj.batch import iter_batch
 from uav_mj.difficulty import Difficulty, difficulty
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
-from uav_mj.metrics import evaluate
-from uav_mj.record import EpisodeRecord
+from uav_mj.outputs.metrics import evaluate
+from uav_mj.outputs.record import EpisodeRecord
 from uav_mj.task import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT
 
 RECORD_MODES = ("none", "failures", "all")
@@ -89,7 +89,7 @@ def _row(config: dict[str, Any], episode: EpisodeRecord, record: str, record_dir
     row["privileged"] = law.privileged
     row["recording"] = ""
     if record == "all" or (record == "failures" and not row["success"]):
-        from uav_mj.recording import save_recording
+        from uav_mj.outputs.rrd import save_recording
 
         path = Path(record_dir or "logs") / f"{config['generator']}_{config['law']}_{config['id']}.rrd"
         row["recording"] = str(save_recording(episode, path, controller=law.label, params=config["law_params"],

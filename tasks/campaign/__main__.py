@@ -1,0 +1,5 @@
+import sys
+
+from tasks.campaign.run import main
+
+sys.exit(main())

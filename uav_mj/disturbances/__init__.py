@@ -1,0 +1,1 @@
+"""Wind: mean, shear, scheduled gusts and Dryden turbulence."""

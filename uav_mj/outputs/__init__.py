@@ -1,0 +1,1 @@
+"""What an episode leaves: its record, metrics, summary JSON and Rerun recording."""
