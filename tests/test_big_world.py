@@ -21,7 +21,7 @@ from controllers.registry import LAWS
 from tasks import forest
 from tasks.paper import two_obstacles
 from tasks.run import human_summary
-from uav_mj import record as record_module
+from uav_mj.outputs import record as record_module
 from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
