@@ -133,7 +133,15 @@ def human_summary(data: dict) -> str:
              f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"]
     c = data["sensor"]
     camera = (f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric")
-    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}")
+    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}"
+                 + (f", roll compensation {'on' if c['roll_compensation'] else 'off'}"
+                    if "roll_compensation" in c else ""))
+    v = data.get("vehicle")
+    if v:
+        lines.append(f"  vehicle: {v['model']}, bank limit {v['max_bank_deg']:g} deg, roll time constant "
+                     f"{v['roll_time_constant_s']:g} s, roll rate limit {v['max_roll_rate_deg_s']:g} deg/s; peak bank "
+                     f"{v['peak_bank_deg']:.2f} deg, roll rate {v['peak_roll_rate_deg_s']:.2f} deg/s, turn rate "
+                     f"{v['peak_turn_rate_deg_s']:.2f} deg/s; {v['time_at_bank_limit_s']:.1f} s at the bank limit")
     for o in data["obstacles"]:
         lines.append(f"  {o['name']}: min distance {o['min_distance_m']:.2f} m "
                      f"(surface clearance {o['min_clearance_m']:.2f} m)")

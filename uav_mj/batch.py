@@ -117,7 +117,7 @@ class _Group:
                 else:
                     free = sims[:0]
                 if len(sims):
-                    kernel.sense(qpos[sims], qvel[sims], time[sims])
+                    kernel.sense(qpos[sims], qvel[sims], time[sims], sim.activations(sims))
                     collided, reached, _ = kernel.judge()
                     done = collided | reached | (kernel.k >= sim.step_limit[sims])
                     if done.any():

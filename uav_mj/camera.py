@@ -96,7 +96,9 @@ class CubemapCamera:
     """Offscreen segmentation rendering of the cubemap faces for one model, and the per-frame extraction."""
 
     def __init__(self, model: mujoco.MjModel, obstacle_geoms: np.ndarray, resolution: int = 256,
-                 faces: int = 4) -> None:
+                 faces: int = 4, compensate_roll: bool = False) -> None:
+        """`compensate_roll`: read along the world horizon, derotating the rolled cameras with the known attitude
+        (the fixed wing with roll compensation; docs/fixed_wing.md), instead of the image's horizon row."""
         if faces not in FACES_CHOICES:
             raise ValueError(f"faces must be one of {FACES_CHOICES}, got {faces!r}")
         self.model = model
@@ -151,6 +153,10 @@ class CubemapCamera:
         self._image_rgb = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
         self.centres, self.boundaries = ring_geometry(r)
         self._data = mujoco.MjData(model)     # the camera's own: rendering never touches the simulation's data
+        self.compensate_roll = compensate_roll
+        self._camera_ids = np.array([c.fixedcamid for c in self._cameras])
+        # The level heading frame: the vehicle's root body (the cameras sit on it, or on the airframe rolling in it).
+        self._heading_body = model.body_rootid[model.cam_bodyid[self._camera_ids[0]]]
 
     # -- rendering -------------------------------------------------------------------------------------------------
     def render(self, data: mujoco.MjData) -> None:
@@ -201,12 +207,47 @@ class CubemapCamera:
         mujoco.mj_camlight(self.model, self._data)
         return self._data
 
+    def horizon_pixels(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the world horizon crosses the faces, for the cameras as posed in `data`: for each ring column k
+        the pixel that looks horizontally at azimuth centres[k] relative to the heading, as (buffer column, OpenGL
+        row, inside). The heading frame is the level body the airframe rolls in; each direction is projected into
+        the face it meets (the largest forward component among the rendered faces); `inside` is False where that
+        face does not hold it (4 faces and a bank above ~35 deg: it is in the up or down face)."""
+        r = self.resolution
+        frame = data.xmat[self._heading_body].reshape(3, 3)           # columns: the level frame's x, y, z in world
+        a = self.centres
+        d = np.cos(a)[:, None] * frame[:, 0] + np.sin(a)[:, None] * frame[:, 1]   # (4R, 3) world directions
+        axes = data.cam_xmat[self._camera_ids].reshape(-1, 3, 3)      # (F, 3, 3), columns: camera x, y, z
+        proj = np.einsum("kj,fji->kfi", d, axes)                       # (4R, F, 3): components on camera axes
+        forward = -proj[..., 2]                                        # cameras look along their -z
+        face = np.argmax(forward, axis=1)
+        k = np.arange(len(a))
+        x, y, f = proj[k, face, 0] / forward[k, face], proj[k, face, 1] / forward[k, face], forward[k, face]
+        inside = (f > 0) & (np.abs(x) <= 1.0) & (np.abs(y) <= 1.0)
+        col = np.clip(np.floor((x + 1.0) * (r / 2.0)).astype(int), 0, r - 1) + face * r
+        row = np.clip(np.floor((y + 1.0) * (r / 2.0)).astype(int), 0, r - 1)
+        return col, row, inside
+
+    def horizon_ids(self, data: mujoco.MjData) -> np.ndarray:
+        """Read back the pixels along the world horizon (`horizon_pixels`): (4R,) obstacle index per ring column,
+        -1 background (and -1 where no rendered face holds the direction). Level cameras: exactly `ring_ids`."""
+        col, row, inside = self.horizon_pixels(data)
+        low, high = int(row.min()), int(row.max())
+        band = np.empty((high - low + 1, self.width_px, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(band, None, mujoco.MjrRect(0, low, self.width_px, high - low + 1), self._ctx)
+        lut = self._lookup()
+        ids = lut[np.minimum(self._codes(band[row - low, col]), len(lut) - 1)]
+        return np.where(inside, ids, -1)
+
     def measure(self, qpos: np.ndarray, mocap_ids: np.ndarray | None = None,
                 mocap_xy: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Render at `qpos` (moving obstacles' mocap bodies at `mocap_xy`) and extract: visible (N,), body-frame
-        bearing (N,) rad, width (N,) rad."""
-        self.render(self.pose(qpos, mocap_ids, mocap_xy))
-        return extract(self.ring_ids(), self.boundaries, self.n_obstacles)
+        """Render at `qpos` (moving obstacles' mocap bodies at `mocap_xy`) and extract: visible (N,), bearing (N,)
+        rad relative to the heading, width (N,) rad. Level cameras (the unicycle) and the naive rolled camera read
+        the image's horizon row; with `compensate_roll` the world horizon is read (`horizon_ids`)."""
+        data = self.pose(qpos, mocap_ids, mocap_xy)
+        self.render(data)
+        ids = self.horizon_ids(data) if self.compensate_roll else self.ring_ids()
+        return extract(ids, self.boundaries, self.n_obstacles)
 
     def panorama(self, index: np.ndarray) -> np.ndarray:
         """The last rendered frame as a uint8 class image (0 background, obstacle i -> i + 1) via `panorama_index`."""
@@ -214,6 +255,10 @@ class CubemapCamera:
 
     def close(self) -> None:
         if self._ctx is not None:
+            # MjrContext.free deletes GL objects in the *current* context: make it this camera's, or another
+            # camera's framebuffer and textures (the same object ids in its own context) would be deleted instead.
+            if self._gl is not None:
+                self._gl.make_current()
             self._ctx.free()
             self._ctx = None
         if self._gl is not None:

@@ -27,6 +27,7 @@ from typing import Any, Callable, Sequence, Union
 import numpy as np
 
 from uav_mj.expansion import Estimators
+from uav_mj.fixed_wing import bank_command
 from uav_mj.geometry import positions_at, relative_segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.record import EpisodeRecord, RecordBuffer
@@ -267,16 +268,24 @@ class Kernel:
         self._estimators.reset()
         self.camera.reset()
 
-    def sense(self, qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray) -> Observation:
-        """Read the camera, apply the sensor errors, estimate theta_dot, observe; the state row of step k."""
+    def sense(self, qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray,
+              act: np.ndarray | None = None) -> Observation:
+        """Read the camera, apply the sensor errors, estimate theta_dot, observe; the state row of step k. `act`
+        (M, na): the actuators' activations, needed by the fixed wing (its turn-rate command)."""
         L, c = self.layout, self.lanes
         self._previous = (self.position, self.centres, self.observation)   # what `judge` compares with
         q, v = qpos[:, L.qpos_adr], qvel[:, L.dof_adr]
         self.position, velocity, yaw = q[:, :2], v[:, :2], q[:, 2]
         self.velocity = velocity
         self.centres = positions_at(c.obstacle_xy, c.velocity, time) if self.moving else c.obstacle_xy
+        roll = None
+        if L.fixed_wing:
+            if act is None:
+                raise ValueError("a fixed wing's sense needs the activations (act): its turn-rate command")
+            roll = L.bank(qpos)
+            self._vehicle = (roll, L.roll_rate_of(qvel), L.turn_rate_command(act))
         reading, frame = self.camera.read(qpos, self.position, velocity, yaw, self.centres, c.radius,
-                                          c.velocity if self.moving else None)
+                                          c.velocity if self.moving else None, roll)
         if self._errors is not None:   # every control step, on the camera's (possibly held) frame
             reading = self._errors.apply(reading)
         self.reading, self.sensed = reading, frame
@@ -463,6 +472,11 @@ class Kernel:
         blk["heading"][r, cols] = self.observation.heading
         blk["turn_rate"][r, cols] = self.observation.turn_rate
         blk["sensed"][r, cols] = self.sensed
+        if self.layout.fixed_wing:   # the unicycle has no bank: its rows stay NaN
+            roll, roll_rate, turn_command = self._vehicle
+            blk["bank"][r, cols], blk["roll_rate"][r, cols] = roll, roll_rate
+            blk["turn_rate_command"][r, cols] = turn_command
+            blk["bank_command"][r, cols] = bank_command(turn_command, self.lanes.airspeed)
         for field, per_obstacle in (("visible", reading.visible), ("bearing", reading.bearing),
                                     ("width", reading.width), ("width_rate", self.width_rate),
                                     ("true_distance", reading.true_distance), ("true_bearing", reading.true_bearing),

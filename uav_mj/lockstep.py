@@ -3,8 +3,9 @@ many-lane fronts share (`uav_mj.batch.run_batch`, which flies a queue of episode
 Gymnasium vector environment, which auto-resets its lanes).
 
 A `Lockstep` owns the Batch of one model structure and control period (`group_key`), the per-simulation model fields
-of the episode each simulation flies (the actuator limit, the lag's time constant) and that episode's step limit
-and turn-rate limit. `begin` resets simulations and starts a kernel of new episodes on them (to `Kernel.extend` a
+of the episode each simulation flies (the actuator limit, the lag's time constant; the fixed wing's turn-rate
+saturation) and that episode's step limit and turn-rate limit (the fixed wing: its inner-loop constants, run before
+every physics step). `begin` resets simulations and starts a kernel of new episodes on them (to `Kernel.extend` a
 running kernel with); `step` flies one control period; `failures` reads MuJoCo's warnings per simulation as
 dm_control reads them.
 """
@@ -19,6 +20,7 @@ import mujoco.batch
 import numpy as np
 
 from uav_mj import world as world_module
+from uav_mj.fixed_wing import Autopilot
 from uav_mj.kernel import NON_FINITE, Kernel, step_limit
 from uav_mj.scenario import Scenario
 
@@ -55,6 +57,14 @@ class Lockstep:
         self.qpos, self.qvel, self.ctrl, self.time = (b.bind(f) for f in ("qpos", "qvel", "ctrl", "time"))
         self.warning = b.warning[..., 1]                  # (nsim, mjNWARNING) counters (mjWarningStat.number)
         self.yaw = w.dof_adr[2]
+        # The fixed wing (its model is a group of its own): the activations hold the turn-rate command, the inner
+        # loop's constants and the command's saturation (actrange, the bank limit's rate) are per simulation.
+        self.layout = w.layout
+        self.fixed_wing = w.layout.fixed_wing
+        self.act = b.bind("act") if self.fixed_wing else None
+        if self.fixed_wing:
+            self._actrange = b.expand("actuator_actrange")
+            self.autopilot = Autopilot(np.ones(nsim), np.zeros(nsim), np.zeros(nsim))
 
     def begin(self, scenarios: Sequence[Scenario], sims: np.ndarray, seeds: Sequence[int] | None = None) -> Kernel:
         """A kernel of these episodes, started and sensed on these simulations (ascending ids), which are reset
@@ -72,6 +82,12 @@ class Lockstep:
         self.step_limit[sims] = [step_limit(s, self.substeps * self.timestep) for s in scenarios]
         self.turn_limit[sims] = [world_module.turn_rate_limit(s) for s in scenarios]
         self.max_change[sims] = limit * self.timestep
+        if self.fixed_wing:
+            rate = np.array([world_module.turn_rate_limit(s) for s in scenarios], dtype=float)
+            self._actrange[sims, w.actuator_yaw] = np.stack([-rate, rate], axis=1)
+            fresh = Autopilot.of([s.uav for s in scenarios], self.timestep)
+            for name in ("speed", "gain", "max_roll_rate"):
+                getattr(self.autopilot, name)[sims] = getattr(fresh, name)
         # A rendered lane's camera renders the lane's own world (with its obstacles) at the lane's state.
         worlds = [world_module.build(s) if s.sensor.rendered else None for s in scenarios]
         kernel = Kernel(scenarios, self.slots, self.period, w.layout, worlds)
@@ -81,14 +97,20 @@ class Lockstep:
         q, v, c = qpos[sims], qvel[sims], ctrl[sims]
         kernel.start(q, v, c)
         qpos[sims], qvel[sims], ctrl[sims], time[sims] = q, v, c, 0.0
-        kernel.sense(q, v, time[sims])
+        kernel.sense(q, v, time[sims], self.activations(sims))
         return kernel
+
+    def activations(self, sims: np.ndarray) -> np.ndarray | None:
+        """The rows of these simulations' actuator activations, for `Kernel.sense` (None: the unicycle needs none)."""
+        return None if self.act is None else self.act[sims]
 
     def step(self, ids: np.ndarray | None, cols: slice | np.ndarray) -> mujoco.batch.SimulationError | None:
         """One control period of physics for the simulations `cols` (kernel lane order; `ids` the same ascending,
         None: all); substep by substep, the turn rate clamped, while a bank limit may bind (the same sequence as
         world.UavPhysics.step). A MuJoCo error is returned, not raised (`failures` reads it)."""
         b, qvel, yaw = self.batch, self.qvel, self.yaw
+        if self.fixed_wing:
+            return self._step_fixed_wing(ids, cols)
         turn_limit, max_change = self.turn_limit[cols], self.max_change[cols]
         try:
             if not world_module.may_reach_turn_limit(qvel[cols, yaw], turn_limit, max_change, self.substeps):
@@ -97,6 +119,22 @@ class Lockstep:
             for _ in range(self.substeps):
                 b.step(ids=ids, nstep=1)
                 qvel[cols, yaw] = world_module.clamp_turn_rate(qvel[cols, yaw], turn_limit)
+        except mujoco.batch.SimulationError as exc:
+            return exc
+        return None
+
+    def _step_fixed_wing(self, ids: np.ndarray | None,
+                         cols: slice | np.ndarray) -> mujoco.batch.SimulationError | None:
+        """The fixed wing: its inner loop sets the servo targets before every physics step (world.autopilot_step,
+        the sequence of world.UavPhysics)."""
+        b, qpos, act, ctrl = self.batch, self.qpos, self.act, self.ctrl
+        autopilot = self.autopilot.take(cols)
+        try:
+            for _ in range(self.substeps):
+                c = ctrl[cols]
+                world_module.autopilot_step(self.layout, autopilot, qpos[cols], act[cols], c)
+                ctrl[cols] = c
+                b.step(ids=ids, nstep=1)
         except mujoco.batch.SimulationError as exc:
             return exc
         return None

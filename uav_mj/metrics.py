@@ -41,6 +41,22 @@ class ObstacleMetrics:
 
 
 @dataclass(frozen=True)
+class VehicleMetrics:
+    """The fixed wing's roll over the episode (docs/fixed_wing.md); None for the unicycle, which does not bank."""
+
+    model: str
+    max_bank_deg: float                  # the bank limit in force
+    roll_time_constant_s: float
+    max_roll_rate_deg_s: float           # the roll-rate limit in force
+    peak_bank_deg: float                 # max |achieved bank|
+    peak_bank_command_deg: float         # max |bank command|
+    peak_roll_rate_deg_s: float          # max |roll rate|
+    peak_turn_rate_deg_s: float          # max |turn rate|
+    time_at_bank_limit_s: float          # time with the bank command saturated (|command| within 1e-6 of the limit)
+    bank_tracking_rms_deg: float         # RMS of (bank command - achieved bank): the roll response's lag
+
+
+@dataclass(frozen=True)
 class EpisodeMetrics:
     outcome: str
     time_s: float
@@ -59,6 +75,7 @@ class EpisodeMetrics:
     jerk_effort_rad2_s5: float        # integral of psi_dddot^2 dt (finite differences of the applied psi_ddot)
     time_at_limit_s: float            # time commanding at the actuator limit (|applied| = max_yaw_accel)
     law_time_per_decision_s: float | None   # wall time of the law per control step (measured, not reproducible)
+    vehicle: VehicleMetrics | None = None   # the fixed wing's roll (None: the unicycle)
 
 
 def perception(record: EpisodeRecord, i: int) -> Perception:
@@ -124,6 +141,23 @@ def curvature(xy: np.ndarray) -> tuple[float, float]:
     return float(turn.sum() / length.sum()), float(local.max())
 
 
+def vehicle_metrics(record: EpisodeRecord) -> VehicleMetrics | None:
+    u = record.scenario.uav
+    if not u.fixed_wing:
+        return None
+    dt = record.scenario.sim.control_period_s
+    limit = math.radians(u.bank_limit_deg)
+    peak = lambda v: float(np.degrees(np.max(np.abs(v)))) if len(v) else 0.0  # noqa: E731
+    return VehicleMetrics(
+        model=u.model, max_bank_deg=u.bank_limit_deg, roll_time_constant_s=u.roll_time_constant,
+        max_roll_rate_deg_s=u.roll_rate_limit_deg_s, peak_bank_deg=peak(record.bank),
+        peak_bank_command_deg=peak(record.bank_command), peak_roll_rate_deg_s=peak(record.roll_rate),
+        peak_turn_rate_deg_s=peak(record.turn_rate),
+        time_at_bank_limit_s=float(np.sum(np.abs(record.bank_command[:-1]) >= limit - 1e-6) * dt),
+        bank_tracking_rms_deg=float(np.degrees(np.sqrt(np.mean((record.bank_command - record.bank) ** 2))))
+        if len(record.bank) else 0.0)
+
+
 def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> EpisodeMetrics:
     s = record.scenario
     centres = record.obstacle_xy                                  # (T, N, 2): moving obstacles move
@@ -164,6 +198,7 @@ def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> Episode
         time_at_limit_s=float(np.sum(np.abs(applied) >= s.actuator.max_yaw_accel) * dt),
         law_time_per_decision_s=(record.law_wall_s / decisions
                                  if decisions > 0 and math.isfinite(record.law_wall_s) else None),
+        vehicle=vehicle_metrics(record),
     )
 
 

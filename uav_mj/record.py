@@ -17,7 +17,7 @@ from uav_mj.geometry import positions_at
 from uav_mj.scenario import Scenario
 
 _PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
-             "wind_east", "wind_north", "sensed")
+             "wind_east", "wind_north", "sensed", "bank", "bank_command", "roll_rate", "turn_rate_command")
 _PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
                  "true_distance", "true_bearing", "true_width", "true_width_rate")
 
@@ -48,6 +48,12 @@ class EpisodeRecord:
     wind_east: np.ndarray        # (T,) m/s, world-frame wind applied over the step from row k on
     wind_north: np.ndarray       # (T,) m/s
     sensed: np.ndarray           # (T,) bool: a new camera frame was taken at this row (else the last one is held)
+    # The fixed wing's roll (uav.model = fixed_wing; NaN for the unicycle, which does not bank). Positive bank: left
+    # wing down, into a counter-clockwise turn (psi_dot > 0).
+    bank: np.ndarray             # (T,) rad, achieved bank phi
+    bank_command: np.ndarray     # (T,) rad, the inner loop's bank command atan(V psi_dot_d / g)
+    roll_rate: np.ndarray        # (T,) rad/s, phi_dot
+    turn_rate_command: np.ndarray  # (T,) rad/s, the turn-rate command psi_dot_d (the integral of the applied psi_ddot)
     camera_time: np.ndarray      # (K,) s: times of the rendered camera's panoramas (empty for the geometric camera)
     camera: np.ndarray           # (K, H, W) uint8 segmentation panoramas: 0 background, obstacle i -> i + 1
     # Wall time spent in the law over the episode (s; NaN when an outside agent steered): measured, so it differs

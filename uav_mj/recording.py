@@ -19,7 +19,9 @@ Entity layout of one episode (timeline `sim_time`, a duration in seconds):
     world/path/flown                          the path growing with time (points, shown up to the time cursor)
     world/uav                                 position, heading arrow, body and safety circles (map rows)
     world/uav/wind                            wind arrow at the uav (WIND_ARROW_S seconds of drift; wind only)
-    state/heading, state/turn_rate            deg, deg/s
+    state/heading, state/turn_rate            deg, deg/s (fixed wing: + state/turn_rate_command, the autopilot's)
+    state/bank/{achieved,commanded}           deg, the fixed wing's bank (positive: left wing down, a left turn)
+    state/roll_rate                           deg/s, the fixed wing's roll rate
     state/clearance/<name>                    m, UAV centre to the obstacle surface (+ state/clearance/safety_radius)
     sensor/<name>/{bearing,width}/{estimate,truth}        deg
     sensor/<name>/expansion_rate/{estimate,truth}         deg/s
@@ -244,6 +246,8 @@ _PER_OBSTACLE_PLOTS = 3   # a comparison with up to this many obstacles plots ea
 _PLOTS = {
     "heading": "heading ψ [deg]",
     "turn_rate": "turn rate dψ/dt [deg/s]",
+    "bank": "bank φ [deg]",
+    "roll_rate": "roll rate dφ/dt [deg/s]",
     "bearing": "bearing ψ_o [deg]",
     "width": "angular width θ [deg]",
     "width_rate": "expansion rate dθ/dt [deg/s]",
@@ -286,6 +290,13 @@ def _episode_series(record: EpisodeRecord, rate_hz: float | None, law: str | Non
     # Angles unwrapped, so a heading or a bearing through ±180° is a line, not a jump.
     smooth("state/heading", "heading", law or "heading ψ", own, np.degrees(np.unwrap(record.heading)))
     smooth("state/turn_rate", "turn_rate", law or "turn rate dψ/dt", own, np.degrees(record.turn_rate))
+    if s.uav.fixed_wing:   # the roll: achieved (and commanded) bank, roll rate, the autopilot's turn-rate command
+        smooth("state/bank/achieved", "bank", law or "achieved", own, np.degrees(record.bank))
+        smooth("state/roll_rate", "roll_rate", law or "roll rate dφ/dt", own, np.degrees(record.roll_rate))
+        if not law:
+            smooth("state/bank/commanded", "bank", "commanded", _COMMANDED_COLOUR, np.degrees(record.bank_command))
+            smooth("state/turn_rate_command", "turn_rate", "commanded (autopilot)", _COMMANDED_COLOUR,
+                   np.degrees(record.turn_rate_command))
     # A comparison plots each obstacle's width and rate apart (one line per law), up to _PER_OBSTACLE_PLOTS
     # obstacles; more share one plot.
     apart = law is not None and len(s.obstacles) <= _PER_OBSTACLE_PLOTS
@@ -352,6 +363,8 @@ def _live_series(scenario: Scenario) -> list[_Series]:
     empty = np.zeros(0)
     out = [_Series("state/heading", "heading", "heading", _UAV_COLOUR, empty, empty),
            _Series("state/turn_rate", "turn_rate", "turn rate", _UAV_COLOUR, empty, empty)]
+    if scenario.uav.fixed_wing:
+        out.append(_Series("state/bank/achieved", "bank", "achieved", _UAV_COLOUR, empty, empty))
     for i, o in enumerate(scenario.obstacles):
         for quantity, plot, kind in (("width", "width", "measured"), ("expansion_rate", "width_rate", "estimated")):
             out.append(_Series(f"sensor/{o.name}/{quantity}/truth", plot, f"{o.name} true",
@@ -842,6 +855,10 @@ def _scenario_lines(s: Scenario) -> list[str]:
         extra.append("wind shear")
     if w.gusts:
         extra.append(f"{len(w.gusts)} gust{'s' if len(w.gusts) > 1 else ''}")
+    if u.fixed_wing:
+        lines.append(f"**Vehicle:** fixed wing, bank limit {u.bank_limit_deg:g}°, roll time constant "
+                     f"{u.roll_time_constant:g} s, roll rate limit {u.roll_rate_limit_deg_s:g}°/s; camera roll "
+                     f"compensation {'on' if c.roll_compensation else 'off'}.")
     a = s.actuator
     if _lag_active(s):
         extra.append(f"actuator lag {a.lag_s:g} s, delay {a.delay_s:g} s"
@@ -1276,6 +1293,8 @@ class LiveStream:
                 centers=_display(positions_at(*self._motion, float(a["time"][k])))))
         rec.log("state/heading", rr.Scalars(np.degrees(psi)))
         rec.log("state/turn_rate", rr.Scalars(np.degrees(a["turn_rate"][k])))
+        if self._builder.scenario.uav.fixed_wing:  # type: ignore[union-attr]
+            rec.log("state/bank/achieved", rr.Scalars(np.degrees(a["bank"][k])))
         for i, o in enumerate(self._builder.scenario.obstacles):  # type: ignore[union-attr]
             for quantity, estimate, truth in (("width", "width", "true_width"),
                                               ("expansion_rate", "width_rate", "true_width_rate")):

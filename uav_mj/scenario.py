@@ -20,6 +20,15 @@ from uav_mj.expansion import ESTIMATORS
 
 Vec2 = tuple[float, float]
 
+UAV_MODELS = ("unicycle", "fixed_wing")
+# Fixed-wing defaults (docs/fixed_wing.md): the bank limit of Beard & McLain's Aerosonde autopilot (Small Unmanned
+# Aircraft, 2012; the course loop of their mavsim code saturates the roll command at 30 deg); ArduPlane's roll
+# attitude loop: RLL2SRV_TCONST = 0.5 s (its documented range 0.4-1.0 s) and the 60 deg/s maximum roll rate its
+# documentation calls a good default (RLL2SRV_RMAX).
+FIXED_WING_BANK_DEG = 30.0
+FIXED_WING_ROLL_TIME_CONSTANT_S = 0.5
+FIXED_WING_ROLL_RATE_DEG_S = 60.0
+
 
 def _f(default: Any, unit: str, doc: str, kind: str = "float") -> Any:
     return field(default=default, metadata={"unit": unit, "doc": doc, "kind": kind})
@@ -32,6 +41,36 @@ class Uav:
     speed: float = _f(0.9, "m/s", "airspeed held by the servos (paper Table 2: 0.9)")
     radius: float = _f(5.0, "m", "body size: collision when centre distance <= obstacle radius + this")
     safety_radius: float = _f(15.0, "m", "safety zone: violated when clearance to an obstacle surface < this")
+    # The vehicle (issue 15, docs/fixed_wing.md): the paper's unicycle (psi_ddot drives the heading, the camera stays
+    # level) or a fixed wing that turns by banking (psi_dot = g tan(bank) / V), its body and cameras rolling.
+    model: str = _f("unicycle", "", "unicycle (the paper's: psi_ddot drives the heading) or fixed_wing (turns by "
+                                    "banking)", "str")
+    max_bank_deg: float | None = _f(None, "deg", "fixed_wing: bank limit, in (0, 90) "
+                                                 f"(default {FIXED_WING_BANK_DEG:g})", "float?")
+    roll_time_constant_s: float | None = _f(None, "s", "fixed_wing: time constant of the first-order roll response "
+                                                       "to the bank command, >= 0 (default "
+                                                       f"{FIXED_WING_ROLL_TIME_CONSTANT_S:g})", "float?")
+    max_roll_rate_deg_s: float | None = _f(None, "deg/s", "fixed_wing: roll-rate limit, > 0 (default "
+                                                          f"{FIXED_WING_ROLL_RATE_DEG_S:g})", "float?")
+
+    @property
+    def fixed_wing(self) -> bool:
+        return self.model == "fixed_wing"
+
+    @property
+    def bank_limit_deg(self) -> float:
+        """fixed_wing: the bank limit in force (the default when unset)."""
+        return FIXED_WING_BANK_DEG if self.max_bank_deg is None else self.max_bank_deg
+
+    @property
+    def roll_time_constant(self) -> float:
+        """fixed_wing: the roll time constant in force, s."""
+        return FIXED_WING_ROLL_TIME_CONSTANT_S if self.roll_time_constant_s is None else self.roll_time_constant_s
+
+    @property
+    def roll_rate_limit_deg_s(self) -> float:
+        """fixed_wing: the roll-rate limit in force, deg/s."""
+        return FIXED_WING_ROLL_RATE_DEG_S if self.max_roll_rate_deg_s is None else self.max_roll_rate_deg_s
 
 
 @dataclass(frozen=True)
@@ -92,6 +131,11 @@ class SensorSpec:
     estimator_process_noise: float = _f(1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise")
     estimator_width_noise_rad: float | None = _f(None, "rad", "kalman: width measurement noise (default: 1/resolution "
                                                               "for rendered, 1e-4 for geometric)", "float?")
+    # A rolled camera (uav.model = fixed_wing, docs/fixed_wing.md): read along the world horizon with the known bank
+    # (what a real system does with its IMU), or read the image's horizon row as if the camera were level.
+    roll_compensation: bool = _f(True, "", "fixed_wing: read widths along the world horizon using the known bank "
+                                           "(true) or along the rolled image row (false); the unicycle never rolls",
+                                 "bool")
 
     @property
     def rendered(self) -> bool:
@@ -211,6 +255,12 @@ class Scenario:
     def substeps(self) -> int:
         return round(self.sim.control_period_s / self.sim.timestep_s)
 
+    @property
+    def bank_limit_deg(self) -> float | None:
+        """The vehicle's bank limit: the fixed wing's (a state it reaches), or the unicycle's coordinated-turn limit
+        (actuator.max_bank_deg, a turn-rate saturation); None for a unicycle without one."""
+        return self.uav.bank_limit_deg if self.uav.fixed_wing else self.actuator.max_bank_deg
+
 
 # ---------------------------------------------------------------------------------------------------- validation
 
@@ -281,6 +331,7 @@ def _validate(s: Scenario) -> None:
     _positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
     _validate_sim(s.sim)
     _validate_disturbances(s)
+    _validate_vehicle(s)
     _validate_camera(s.sensor, s.sim.control_period_s)
     seen: set[str] = set()
     for i, o in enumerate(s.obstacles):
@@ -307,6 +358,35 @@ def _validate(s: Scenario) -> None:
             raise ValidationError(f"{where}.position", list(o.position),
                                   f"the goal {list(s.goal.position)} lies inside it: centre distance must exceed "
                                   f"radius + uav.radius = {o.radius + u.radius} m")
+
+
+def _validate_vehicle(s: Scenario) -> None:
+    u, a = s.uav, s.actuator
+    if u.model not in UAV_MODELS:
+        raise ValidationError("uav.model", u.model, "must be one of: " + ", ".join(UAV_MODELS))
+    if not isinstance(s.sensor.roll_compensation, bool):
+        raise ValidationError("sensor.roll_compensation", s.sensor.roll_compensation, "must be true or false")
+    keys = ("max_bank_deg", "roll_time_constant_s", "max_roll_rate_deg_s")
+    if not u.fixed_wing:
+        for key in keys:
+            if getattr(u, key) is not None:
+                raise ValidationError(f"uav.{key}", getattr(u, key),
+                                      "only for uav.model = 'fixed_wing' (the unicycle does not bank; its "
+                                      "coordinated-turn limit is actuator.max_bank_deg)")
+        return
+    if u.max_bank_deg is not None and not 0.0 < _number("uav.max_bank_deg", u.max_bank_deg, "deg") < 90.0:
+        raise ValidationError("uav.max_bank_deg", u.max_bank_deg, "must be in (0, 90) deg")
+    if u.roll_time_constant_s is not None:
+        _nonnegative("uav.roll_time_constant_s", u.roll_time_constant_s, "s")
+    if u.max_roll_rate_deg_s is not None:
+        _positive("uav.max_roll_rate_deg_s", u.max_roll_rate_deg_s, "deg/s")
+    if a.max_bank_deg is not None:
+        raise ValidationError("actuator.max_bank_deg", a.max_bank_deg,
+                              "not with uav.model = 'fixed_wing': its bank is a state, limited by uav.max_bank_deg")
+    if a.lag_s != 0.0:
+        raise ValidationError("actuator.lag_s", a.lag_s,
+                              "must be 0 with uav.model = 'fixed_wing': its lag is the roll response "
+                              "(uav.roll_time_constant_s)")
 
 
 def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
@@ -429,6 +509,10 @@ def _typed(where: str, kind: str, value: object, unit: str = "m") -> object:
     if kind == "str":
         if not isinstance(value, str):
             raise ValidationError(where, value, "must be a string")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValidationError(where, value, "must be true or false")
         return value
     raise AssertionError(f"unhandled field kind {kind!r}")  # a programming error, not bad input
 

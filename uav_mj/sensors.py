@@ -59,6 +59,28 @@ def true_geometry(position: np.ndarray, velocity: np.ndarray, obstacle_xy: np.nd
     return distance, bearing, width, rate
 
 
+def rolled_chord(bearing: np.ndarray, width: np.ndarray, roll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What a camera rolled by `roll` reads along its own horizon row, as if it were level (docs/fixed_wing.md).
+
+    The row is the great circle of the body's x-y plane. Its direction at row azimuth alpha points, horizontally, at
+    azimuth a with tan(a) = cos(roll) tan(alpha), so a vertical cylinder spanning the horizontal azimuths
+    [b - theta/2, b + theta/2] covers the row from alpha(b - theta/2) to alpha(b + theta/2), a slanted chord:
+        alpha(a) = a + delta(a),   delta(a) = atan2((1 - cos(roll)) sin(a) cos(a), cos(roll) cos(a)^2 + sin(a)^2)
+    (delta is smooth in a, |delta| < pi/2, so no unwrapping is needed). Returns (apparent width, bearing offset): the
+    row's width theta + delta(hi) - delta(lo) and the offset of the arc's middle, (delta(hi) + delta(lo)) / 2, to add
+    to the true bearing. Shapes: bearing, width (..., N) (bearing relative to the heading), roll (...). The sign of
+    the roll does not matter (the row tilts the other way, the same chord). Infinitely tall cylinders.
+    """
+    c = np.cos(roll)[..., None]
+
+    def delta(a: np.ndarray) -> np.ndarray:
+        sin, cos = np.sin(a), np.cos(a)
+        return np.arctan2((1.0 - c) * sin * cos, c * cos * cos + sin * sin)
+
+    low, high = delta(bearing - 0.5 * width), delta(bearing + 0.5 * width)
+    return width + (high - low), 0.5 * (high + low)
+
+
 PANORAMA_PERIOD_S = 2.0   # rendered camera: one panorama for the recording every this many seconds of sim time
 
 
@@ -81,12 +103,16 @@ class Camera:
         self._backends: list = [None] * len(scenarios)
         self._mocap: list = [None] * len(scenarios)
         self._panorama_every = np.ones(len(scenarios), dtype=int)
+        # Geometric lanes of a fixed wing that read the rolled row as if level (roll_compensation = false).
+        self._naive = np.array([s.uav.fixed_wing and not s.sensor.roll_compensation and not s.sensor.rendered
+                                for s in scenarios], dtype=bool)
         for i, s in enumerate(scenarios):
             if s.sensor.rendered:
                 from uav_mj.camera import CubemapCamera, panorama_index
 
                 w = worlds[i]
-                backend = CubemapCamera(w.model, w.obstacle_geoms, s.sensor.resolution, s.sensor.faces)
+                backend = CubemapCamera(w.model, w.obstacle_geoms, s.sensor.resolution, s.sensor.faces,
+                                        compensate_roll=s.uav.fixed_wing and s.sensor.roll_compensation)
                 backend.panorama_index = panorama_index(s.sensor.resolution, backend.width_px)
                 self._backends[i] = backend
                 moving = np.flatnonzero(w.obstacle_mocap >= 0)
@@ -104,7 +130,7 @@ class Camera:
         self._held = (np.zeros((m, s), dtype=bool), np.zeros((m, s)), np.zeros((m, s)))
         self.panoramas: dict[int, np.ndarray] = {}
 
-    _LANE_FIELDS = ("every", "period_s", "_range", "_panorama_every", "_frames", "rendered", "_all", "_k")
+    _LANE_FIELDS = ("every", "period_s", "_range", "_panorama_every", "_frames", "rendered", "_all", "_k", "_naive")
 
     def extend(self, other: Camera) -> None:
         """Append another's lanes (same slots)."""
@@ -125,30 +151,36 @@ class Camera:
         self._held = tuple(h[rows] for h in self._held)
 
     def read(self, qpos: np.ndarray, position: np.ndarray, velocity: np.ndarray, heading: np.ndarray,
-             centres: np.ndarray, radius: np.ndarray, obstacle_velocity: np.ndarray | None) -> tuple[SensorReading,
-                                                                                               np.ndarray]:
+             centres: np.ndarray, radius: np.ndarray, obstacle_velocity: np.ndarray | None,
+             roll: np.ndarray | None = None) -> tuple[SensorReading, np.ndarray]:
         """This control step's reading of every lane, (M, slots) fields, and which lanes took a new frame (M,).
 
         qpos (M, nq): the lanes' joint positions (the rendered backend poses its cameras from them); centres
         (M, slots, 2): the obstacles' centres now; radius (M, slots); obstacle_velocity (M, slots, 2), None when
-        all stand.
+        all stand; roll (M,): the fixed wing's bank (None: a unicycle, whose camera stays level).
         """
         distance, bearing, width, rate = true_geometry(position, velocity, centres, radius, obstacle_velocity)
+        measured_bearing, measured_width = bearing, width
+        naive = None if roll is None or not self._naive.any() else np.flatnonzero(self._naive)
+        if naive is not None:   # the geometric lanes that read the rolled row naively: a slanted chord
+            measured_bearing, measured_width = bearing.copy(), width.copy()
+            relative = wrap_angle(bearing[naive] - heading[naive, None])
+            chord, offset = rolled_chord(relative, width[naive], roll[naive])
+            measured_width[naive], measured_bearing[naive] = chord, wrap_angle(bearing[naive] + offset)
         if self.every_step:   # every lane geometric, a frame every step: nothing to render, nothing to hold
             visible = distance <= self._range
-            self._held = (visible, np.where(visible, bearing, 0.0), np.where(visible, width, 0.0))
+            self._held = (visible, np.where(visible, measured_bearing, 0.0), np.where(visible, measured_width, 0.0))
             return SensorReading(*self._held, distance, bearing, width, rate), self._all
         frame = self._k % self.every == 0
         self._k += 1
         self.panoramas = {}
         visible = distance <= self._range
-        measured_bearing, measured_width = bearing, width
         for i in np.flatnonzero(frame & self.rendered):
             backend, (slots, mocap_ids) = self._backends[i], self._mocap[i]
             n = backend.n_obstacles
             seen, body_bearing, body_width = backend.measure(qpos[i], mocap_ids, centres[i, slots])
             if measured_bearing is bearing:   # copies: the rendered lanes' rows differ from the geometry
-                measured_bearing, measured_width, visible = bearing.copy(), width.copy(), visible.copy()
+                measured_bearing, measured_width = bearing.copy(), width.copy()
             visible[i, :n] &= seen
             measured_bearing[i, :n] = wrap_angle(heading[i] + body_bearing)
             measured_width[i, :n] = body_width

@@ -33,6 +33,8 @@ def sensor_summary(scenario: Scenario) -> dict[str, Any]:
                            "estimator": c.effective_estimator}
     if c.rendered:
         out.update(resolution_px=c.resolution, faces=c.faces)
+    if scenario.uav.fixed_wing:   # the camera rolls with the airframe
+        out["roll_compensation"] = c.roll_compensation
     if c.effective_estimator == "least_squares":
         out["estimator_window_s"] = c.estimator_window_s
     if c.effective_estimator == "kalman":
@@ -47,6 +49,7 @@ def summary(task: str, controller: str, params: dict[str, Any], metrics: Episode
     """`privileged`: the controller read the true geometry (an upper bound, not a vision law). Values without a
     number (no closing obstacle, an infinite free path) are null: the file is strict JSON."""
     m = dataclasses.asdict(metrics)
+    vehicle = m.pop("vehicle")   # the fixed wing's roll; the unicycle's summary has no vehicle block
     return _finite({
         "task": task,
         "controller": controller,
@@ -58,6 +61,7 @@ def summary(task: str, controller: str, params: dict[str, Any], metrics: Episode
         "max_heading_deviation_deg": m.pop("max_heading_deviation_deg"),
         "safety_violated": m.pop("safety_violated"),
         "sensor": sensor_summary(scenario),
+        **({"vehicle": vehicle} if vehicle is not None else {}),
         "obstacles": m.pop("obstacles"),
         "recording": recording,
         "versions": versions(),
@@ -87,7 +91,7 @@ def disturbances(scenario: Scenario) -> dict[str, Any]:
     return {
         "wind": dataclasses.asdict(scenario.wind),
         "actuator": dataclasses.asdict(scenario.actuator),
-        "sensor_errors": {k: v for k, v in sensor.items() if k not in ("range", "slots")},
+        "sensor_errors": {k: v for k, v in sensor.items() if k not in ("range", "slots", "roll_compensation")},
     }
 
 

@@ -80,7 +80,7 @@ class UavTask(control.Task):
         self.kernel.reseed([seed])
         d = physics.data
         # (1, n) views of the simulation's arrays: the kernel's one lane.
-        self._qpos, self._qvel, self._ctrl = d.qpos[None], d.qvel[None], d.ctrl[None]
+        self._qpos, self._qvel, self._ctrl, self._act = d.qpos[None], d.qvel[None], d.ctrl[None], d.act[None]
         self.kernel.start(self._qpos, self._qvel, self._ctrl)
         physics.forward()
         self.outcome = None
@@ -114,7 +114,7 @@ class UavTask(control.Task):
         self.outcome = self.kernel.outcome[0]
 
     def _sense(self, physics) -> None:
-        self.kernel.sense(self._qpos, self._qvel, np.array([physics.data.time]))
+        self.kernel.sense(self._qpos, self._qvel, np.array([physics.data.time]), self._act)
         self.observation = self.kernel.observation.lane(0)
         if len(self._mocap_ids):
             # The moving obstacles' mocap bodies follow the kernel's centres, and the body poses at once (same qpos:

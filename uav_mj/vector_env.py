@@ -138,7 +138,7 @@ class UavVectorEnv(VectorEnv):
                           [messages[j] for j in np.flatnonzero(failed)], infos)
                 sims = self._sims
             if len(sims):
-                kernel.sense(qpos[sims], qvel[sims], time[sims])
+                kernel.sense(qpos[sims], qvel[sims], time[sims], lockstep.activations(sims))
                 collided, reached, reward = kernel.judge()
                 rewards[sims] = reward
                 self._flat[sims] = self._convert.flat(kernel.observation)

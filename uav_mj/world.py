@@ -1,11 +1,18 @@
 """Build the MuJoCo world for a scenario: `models/uav.xml` plus the scenario's cylinders (via MjSpec).
 
 This is the one place in Python that knows MJCF names; everything else uses the ids resolved here.
+
+The fixed wing (`uav.model = "fixed_wing"`, docs/fixed_wing.md) is the same MJCF restructured before compiling
+(`fixed_wing_xml`): the airframe (its inertia, visual geoms and cubemap cameras) moves into a child body `airframe`
+on a roll hinge, the servo site stays in the level heading frame `uav`, the `yaw_accel` actuator becomes the
+integrator of the autopilot's turn-rate command, and two velocity servos are added (`roll_rate`, `yaw_rate`). The
+unicycle's model is untouched.
 """
 
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +21,7 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco.wrapper import MjModel as DmMjModel
 
+from uav_mj.fixed_wing import GRAVITY, Autopilot, turn_rate_limit as coordinated_turn_rate
 from uav_mj.scenario import Scenario
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
@@ -23,7 +31,11 @@ JOINTS = ("x", "y", "yaw")
 AIRSPEED, SIDESLIP, YAW = "airspeed", "sideslip", "yaw_accel"
 OBSTACLE_HEIGHT_M = 200.0  # cylinders stand on z = 0; the UAV flies at its body's z (50 m)
 OBSTACLE_RGBA = (0.85, 0.25, 0.2, 1.0)
-GRAVITY = 9.80665  # m/s^2, for the coordinated-turn limit only (the model itself has no gravity)
+# The fixed wing's extra names (fixed_wing_xml), and the stiffness of its servos: kv = SERVO_RATE x inertia, like the
+# translational servos' 1e4 x mass, so each settles in 1e-4 s.
+AIRFRAME, ROLL, ROLL_RATE, YAW_RATE = "airframe", "roll", "roll_rate", "yaw_rate"
+SERVO_RATE = 1.0e4           # 1/s
+NOMINAL_INERTIA = 1.0e-6     # kg m^2 (heading frame) and kg (airframe): MuJoCo needs mass and inertia on moving bodies
 
 
 def obstacle_geom_name(name: str) -> str:
@@ -38,7 +50,28 @@ class StateLayout:
     dof_adr: np.ndarray    # (3,) x_dot, y_dot, yaw_rate
     airspeed: int          # actuator ids
     sideslip: int
-    yaw: int
+    yaw: int               # psi_ddot in (the unicycle's yaw torque; the fixed wing's turn-rate integrator)
+    # The fixed wing (-1 for the unicycle): the roll joint's qpos and dof, the two servos, the turn-rate command's act.
+    roll_qpos: int = -1
+    roll_dof: int = -1
+    roll_rate: int = -1
+    yaw_rate: int = -1
+    turn_command: int = -1
+
+    @property
+    def fixed_wing(self) -> bool:
+        return self.roll_qpos >= 0
+
+    def bank(self, qpos: np.ndarray) -> np.ndarray:
+        """(M,) rad: the bank phi of each lane (positive: left wing down, into a counter-clockwise turn)."""
+        return qpos[:, self.roll_qpos]
+
+    def roll_rate_of(self, qvel: np.ndarray) -> np.ndarray:
+        return qvel[:, self.roll_dof]
+
+    def turn_rate_command(self, act: np.ndarray) -> np.ndarray:
+        """(M,) rad/s: the autopilot's turn-rate command psi_dot_d (the integrator's activation)."""
+        return act[:, self.turn_command]
 
 
 @dataclass(frozen=True)
@@ -58,7 +91,9 @@ class World:
     obstacle_names: tuple[str, ...]
     obstacle_velocity: np.ndarray  # (N, 2) m/s, constant (0 for standing ones)
     obstacle_mocap: np.ndarray     # (N,) mocap ids of the moving obstacles' bodies, -1 for standing ones
-    max_turn_rate: float | None = None  # rad/s, coordinated-turn limit g tan(bank_max) / airspeed
+    max_turn_rate: float | None = None  # rad/s, the unicycle's coordinated-turn clamp g tan(bank_max) / airspeed
+    fixed_wing: dict | None = None      # the fixed wing's StateLayout fields (roll_qpos, ...); None for the unicycle
+    autopilot: Autopilot | None = None  # the fixed wing's inner-loop constants (one lane)
 
     @property
     def moving(self) -> bool:
@@ -67,7 +102,7 @@ class World:
     @property
     def layout(self) -> StateLayout:
         return StateLayout(self.qpos_adr, self.dof_adr, self.actuator_airspeed, self.actuator_sideslip,
-                           self.actuator_yaw)
+                           self.actuator_yaw, **(self.fixed_wing or {}))
 
     def physics(self) -> UavPhysics:
         """A fresh dm_control Physics on this model (each environment owns one)."""
@@ -75,6 +110,8 @@ class World:
         if self.max_turn_rate is not None:
             physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate,
                                   float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]) * self.model.opt.timestep)
+        if self.autopilot is not None:
+            physics.autopilot = (self.layout, self.autopilot)
         return physics
 
 
@@ -88,11 +125,24 @@ def clamp_turn_rate(turn_rate: np.ndarray, limit: np.ndarray) -> np.ndarray:
     return np.where(np.abs(turn_rate) > limit, np.copysign(limit, turn_rate), turn_rate)
 
 
+def autopilot_step(layout: StateLayout, autopilot: Autopilot, qpos: np.ndarray, act: np.ndarray,
+                   ctrl: np.ndarray) -> None:
+    """Set the fixed wing's two servo targets for the next physics step from the state now (uav_mj.fixed_wing):
+    (M, ...) rows of the lanes; ctrl is written in place. Called before every physics step, by both fronts."""
+    roll_rate, yaw_rate = autopilot.controls(layout.turn_rate_command(act), layout.bank(qpos))
+    ctrl[:, layout.roll_rate] = roll_rate
+    ctrl[:, layout.yaw_rate] = yaw_rate
+
+
 class UavPhysics(dm_mujoco.Physics):
     # (yaw dof, max |psi_dot| in rad/s, max |psi_ddot| x timestep: the most psi_dot can change in one physics step)
     turn_limit: tuple[int, float, float] | None = None
+    autopilot: tuple[StateLayout, Autopilot] | None = None   # the fixed wing's inner loop (world.autopilot_step)
 
     def step(self, nstep: int = 1) -> None:
+        if self.autopilot is not None:
+            self._step_fixed_wing(nstep)
+            return
         if self.turn_limit is None:
             super().step(nstep)
             return
@@ -116,6 +166,22 @@ class UavPhysics(dm_mujoco.Physics):
                 if self.legacy_step:
                     mujoco.mj_step1(m, d)
 
+    def _step_fixed_wing(self, nstep: int) -> None:
+        """The inner loop runs between physics steps, as the autopilot of a real aircraft runs at its own loop rate:
+        before every step the servo targets are set from the state (uav_mj.batch sets them before every mj_step of
+        its lanes, the same sequence)."""
+        layout, autopilot = self.autopilot
+        m, d = self.model.ptr, self.data.ptr
+        qpos, act, ctrl = d.qpos[None], d.act[None], d.ctrl[None]
+        with self.check_invalid_state():
+            for _ in range(nstep):
+                autopilot_step(layout, autopilot, qpos, act, ctrl)
+                if self.legacy_step:   # mj_step1 has already run for this state (it does not read ctrl)
+                    mujoco.mj_step2(m, d)
+                    mujoco.mj_step1(m, d)
+                else:
+                    mujoco.mj_step(m, d)
+
     def after_reset(self) -> None:
         # dm_control's default runs mj_forward with actuation disabled, which leaves the servos' actuator velocity
         # at 0: the first (legacy) step would then see 0 m/s and fly its first substep at ~2x airspeed. The task
@@ -132,17 +198,50 @@ def dynamics_key(scenario: Scenario) -> tuple:
     field into the model adds it here (or sets it per simulation in the batch).
     """
     a = scenario.actuator
-    return (scenario.sim.timestep_s, a.lag_s > 0.0, a.delay_s)
+    return (scenario.sim.timestep_s, a.lag_s > 0.0, a.delay_s, scenario.uav.model)
 
 
 def turn_rate_limit(scenario: Scenario) -> float:
-    """rad/s: the coordinated-turn limit g tan(bank_max) / airspeed, inf without a bank limit."""
-    a = scenario.actuator
-    return math.inf if a.max_bank_deg is None else GRAVITY * math.tan(math.radians(a.max_bank_deg)) / scenario.uav.speed
+    """rad/s: the coordinated-turn limit g tan(bank_max) / airspeed, inf without a bank limit (the unicycle's
+    actuator.max_bank_deg, or the fixed wing's uav.max_bank_deg)."""
+    bank = scenario.bank_limit_deg
+    return math.inf if bank is None else coordinated_turn_rate(bank, scenario.uav.speed)
+
+
+def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
+    """The MJCF of `uav.xml` restructured for the fixed wing (see the module docstring; models/README.md)."""
+    root = ET.parse(path).getroot()
+    uav = root.find(f".//body[@name='{UAV_BODY}']")
+    inertial = uav.find("inertial")
+    airframe = ET.Element("body", name=AIRFRAME)
+    # Positive roll = left wing down: the bank into a counter-clockwise (psi_dot > 0) turn, the heading's sense.
+    ET.SubElement(airframe, "joint", name=ROLL, type="hinge", axis="-1 0 0")
+    ET.SubElement(airframe, "inertial", pos=inertial.get("pos", "0 0 0"), quat=inertial.get("quat", "1 0 0 0"),
+                  mass=repr(NOMINAL_INERTIA), diaginertia=inertial.get("diaginertia"))
+    inertial.set("diaginertia", " ".join([repr(NOMINAL_INERTIA)] * 3))   # the heading frame keeps the mass only
+    for child in list(uav):
+        if child.tag in ("geom", "camera"):   # the airframe's shape and its cameras roll with it
+            uav.remove(child)
+            airframe.append(child)
+    uav.append(airframe)
+    actuators = root.find("actuator")
+    yaw = actuators.find(f"general[@name='{YAW}']")
+    yaw.set("dyntype", "integrator")   # act = psi_dot_d = integral of the commanded psi_ddot; no force of its own
+    yaw.set("gainprm", "0")
+    yaw.set("actlimited", "true")
+    ET.SubElement(actuators, "velocity", name=ROLL_RATE, joint=ROLL, kv="1")
+    ET.SubElement(actuators, "velocity", name=YAW_RATE, joint=JOINTS[2], kv="1")
+    return ET.tostring(root, encoding="unicode")
+
+
+def _velocity_servo(model: mujoco.MjModel, actuator: str, kv: float) -> None:
+    a = model.actuator(actuator)
+    a.gainprm[0], a.biasprm[2] = kv, -kv
 
 
 def build(scenario: Scenario) -> World:
-    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    fixed_wing = scenario.uav.fixed_wing
+    spec = mujoco.MjSpec.from_string(fixed_wing_xml()) if fixed_wing else mujoco.MjSpec.from_file(str(MODEL_PATH))
     spec.option.timestep = scenario.sim.timestep_s
     if scenario.sensor.rendered:  # the rendered camera draws its cubemap faces side by side in one offscreen buffer
         g, c = spec.visual.global_, scenario.sensor
@@ -171,11 +270,25 @@ def build(scenario: Scenario) -> World:
         # then, which would hold the previous control one step longer. Half a step less lands between samples.
         yaw.delay = a.delay_s - 0.5 * scenario.sim.timestep_s
         yaw.nsample = round(a.delay_s / scenario.sim.timestep_s) + 2
+    if fixed_wing:   # the turn-rate command saturates at the bank limit's rate (the autopilot's anti-windup)
+        yaw.actrange = [-turn_rate_limit(scenario), turn_rate_limit(scenario)]
     model = spec.compile()
 
     uav = model.body(UAV_BODY).id
-    # The yaw actuator's gain must equal the yaw inertia, so that ctrl is psi_ddot exactly (eq. 4).
-    model.actuator(YAW).gainprm[0] = model.body_inertia[uav, 2] + model.dof_armature[model.joint("yaw").dofadr[0]]
+    yaw_dof = model.joint("yaw").dofadr[0]
+    extra, autopilot = None, None
+    if fixed_wing:
+        airframe, roll_dof = model.body(AIRFRAME).id, model.joint(ROLL).dofadr[0]
+        _velocity_servo(model, ROLL_RATE, SERVO_RATE * (model.body_inertia[airframe, 0] + model.dof_armature[roll_dof]))
+        _velocity_servo(model, YAW_RATE, SERVO_RATE * (model.body_inertia[airframe, 2] + model.body_inertia[uav, 2]
+                                                       + model.dof_armature[yaw_dof]))
+        extra = dict(roll_qpos=int(model.joint(ROLL).qposadr[0]), roll_dof=int(roll_dof),
+                     roll_rate=model.actuator(ROLL_RATE).id, yaw_rate=model.actuator(YAW_RATE).id,
+                     turn_command=int(model.actuator_actadr[model.actuator(YAW).id]))
+        autopilot = Autopilot.of([scenario.uav], scenario.sim.timestep_s)
+    else:
+        # The yaw actuator's gain must equal the yaw inertia, so that ctrl is psi_ddot exactly (eq. 4).
+        model.actuator(YAW).gainprm[0] = model.body_inertia[uav, 2] + model.dof_armature[yaw_dof]
     return World(
         model=model,
         qpos_adr=np.array([model.joint(j).qposadr[0] for j in JOINTS]),
@@ -192,4 +305,5 @@ def build(scenario: Scenario) -> World:
         obstacle_mocap=np.array([model.body_mocapid[model.body(obstacle_geom_name(o.name)).id] if o.moving else -1
                                  for o in scenario.obstacles], dtype=int),
         max_turn_rate=None if a.max_bank_deg is None else turn_rate_limit(scenario),
+        fixed_wing=extra, autopilot=autopilot,
     )
