@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="rendered: pixels per cubemap face side (the geometric camera ignores it, with a warning)")
     camera.add_argument("--sensor-rate", type=float, metavar="HZ", help="camera frames per second")
     camera.add_argument("--estimator", choices=ESTIMATORS, help="expansion-rate estimator")
+    camera.add_argument("--roll-compensation", choices=("on", "off"),
+                        help="a fixed wing's rolled camera: read along the world horizon with the known bank (on) or "
+                             "the rolled image row as if level (off); docs/fixed_wing.md")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default logs/)")
     p.add_argument("--summary", type=Path, help="summary JSON path (default: beside the recording in --out)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd recording")
@@ -121,8 +124,10 @@ def _resolve(args: argparse.Namespace) -> tuple[Scenario, str]:
 
 
 def _with_camera(scenario: Scenario, args: argparse.Namespace) -> Scenario:
+    compensation = None if args.roll_compensation is None else args.roll_compensation == "on"
     overrides = {key: value for key, value in (("mode", args.sensor), ("resolution", args.resolution),
-                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator))
+                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator),
+                                               ("roll_compensation", compensation))
                  if value is not None}
     return replace(scenario, sensor=replace(scenario.sensor, **overrides)) if overrides else scenario
 
@@ -315,6 +320,9 @@ def _main(argv: Sequence[str] | None) -> int:
         return 0
     scenario, task_name = _resolve(args)
     scenario = _with_camera(overrides.apply(scenario, args), args)
+    if args.roll_compensation is not None and not scenario.uav.fixed_wing:
+        print(f"warning: --roll-compensation {args.roll_compensation} has no effect on the unicycle (its camera never "
+              "rolls; [uav] model = \"fixed_wing\" banks)", file=sys.stderr)
     if args.resolution is not None and not scenario.sensor.rendered:  # a warning: the run is still the one asked for
         print(f"warning: --resolution {args.resolution} has no effect with the geometric camera "
               "(add --sensor rendered to render images)", file=sys.stderr)

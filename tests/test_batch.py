@@ -3,11 +3,12 @@
 Random scenarios from a seeded generator — obstacle fields of 0-4 cylinders (true and assumed radii, standing or
 moving), start, goal, heading, speed, sensor range, spare observation slots, actuator limit, timestep and control
 period, time limit, and every disturbance (mean wind, shear, gusts, Dryden turbulence, actuator lag, delay and bank
-limit, sensor noise, bias, latency, dropout and size-prior error, sensor rates, all three estimators) — under
+limit, sensor noise, bias, latency, dropout and size-prior error, sensor rates, all three estimators; and a third of
+them fixed wings, with random roll time constants, bank and roll-rate limits and either camera reading) — under
 random laws and parameters, all flown in one `run_batch` call (so heterogeneous lanes in one batch, groups of
 different dynamics, and episodes that end at different steps are all exercised) and one by one through the
 dm_control environment. Every field of every record must be bit-identical, outcome and error message included. A
-rendered case flies rendered and geometric lanes in one batch.
+rendered case flies rendered and geometric lanes in one batch, another rendered fixed wings, naive and compensated.
 """
 
 from __future__ import annotations
@@ -106,6 +107,21 @@ def disturbed(scenario: Scenario, index: int) -> Scenario:
     return replace(scenario, wind=wind, actuator=actuator, sensor=sensor, seed=int(d.integers(0, 2**31)))
 
 
+def vehicle(scenario: Scenario, index: int) -> Scenario:
+    """A third of the cases fly a fixed wing (from their own stream, so the other draws stay as they were): random
+    roll time constant (0 too), bank and roll-rate limits, roll compensation on or off. The fixed wing has no yaw
+    lag and no turn-rate clamp of its own (its bank is the state those stood for)."""
+    v = np.random.default_rng([index, 0xF1C])
+    if v.random() >= 0.35:
+        return scenario
+    uav = replace(scenario.uav, model="fixed_wing",
+                  roll_time_constant_s=float(v.choice([0.0, v.uniform(0.05, 2.0)])),
+                  max_bank_deg=float(v.uniform(10.0, 60.0)) if v.random() < 0.8 else None,
+                  max_roll_rate_deg_s=float(v.uniform(10.0, 200.0)) if v.random() < 0.7 else None)
+    return replace(scenario, uav=uav, actuator=replace(scenario.actuator, lag_s=0.0, max_bank_deg=None),
+                   sensor=replace(scenario.sensor, roll_compensation=bool(v.random() < 0.5)))
+
+
 def random_law(rng: np.random.Generator, i: int):
     """Case i's law: every registered law in turn (the privileged oracle too), with random parameters."""
     law = LAWS[sorted(LAWS)[i % len(LAWS)]]
@@ -147,7 +163,7 @@ def assert_records_identical(batched: EpisodeRecord, single: EpisodeRecord) -> N
 @pytest.fixture(scope="module")
 def random_cases():
     rng = np.random.default_rng(SEED)
-    scenarios = [disturbed(random_scenario(rng, i), i) for i in range(CASES)]
+    scenarios = [vehicle(disturbed(random_scenario(rng, i), i), i) for i in range(CASES)]
     policies = [random_law(rng, i) for i in range(CASES)]
     return scenarios, policies, run_batch(scenarios, policies)
 
@@ -182,6 +198,12 @@ def test_the_random_cases_are_not_vacuous(random_cases):
     assert sum(x.rate_hz is not None for x in c) >= 3
     assert {x.effective_estimator for x in c} == set(ESTIMATORS)
     assert sum(not (s.wind.active or s.actuator.lag_s or s.sensor.latency_s) for s in scenarios) >= 5
+    # fixed wings (a group of their own), banking, both camera readings, a roll without lag, delays and errors too
+    fw = [(s, r) for s, r in zip(scenarios, batched) if s.uav.fixed_wing]
+    assert len(fw) >= 6 and {s.sensor.roll_compensation for s, _ in fw} == {True, False}
+    assert any(s.uav.roll_time_constant == 0.0 for s, _ in fw) and any(s.actuator.delay_s > 0 for s, _ in fw)
+    assert sum(np.nanmax(np.abs(r.bank)) > math.radians(5.0) for _, r in fw) >= 3
+    assert all(np.isnan(r.bank).all() for s, r in zip(scenarios, batched) if not s.uav.fixed_wing)
 
 
 def nan_after(law, params, goal_distance_m: float):
@@ -285,6 +307,23 @@ def test_rendered_and_geometric_lanes_share_a_batch():
     for scenario, (law, params), record in zip(scenarios, policies, batched):
         assert_records_identical(record, run_episode(make_environment(scenario, law.policy(params))))
     assert batched[0].camera.shape[0] >= 2 and batched[2].camera.shape[0] == 0   # panoramas of rendered lanes
+
+
+def test_rendered_fixed_wing_lanes_share_a_batch():
+    """The rolled cubemap in the batch: rendered fixed wings reading naively and with roll compensation, beside a
+    geometric one, bit for bit as alone."""
+    base = Scenario(goal=Goal(position=(200.0, 0.0)), uav=Uav(speed=15.0, model="fixed_wing"),
+                    obstacles=(Obstacle(position=(100.0, 12.0), radius=15.0),), sim=Sim(time_limit_s=5.0))
+    rendered = replace(base.sensor, mode="rendered", resolution=32, rate_hz=None)
+    scenarios = [replace(base, sensor=replace(rendered, roll_compensation=False)),
+                 replace(base, sensor=replace(rendered, roll_compensation=True)),
+                 replace(base, sensor=replace(base.sensor, roll_compensation=False))]
+    law = LAWS["expansion_rate"]
+    batched = run_batch(scenarios, (law, law.Params()))
+    for scenario, record in zip(scenarios, batched):
+        assert_records_identical(record, run_episode(make_environment(scenario, law.policy(law.Params()))))
+    assert np.nanmax(np.abs(batched[0].bank)) > math.radians(5.0)
+    assert not np.array_equal(batched[0].width, batched[1].width)   # the two readings differ
 
 
 def test_a_huge_time_limit_costs_memory_only_for_the_steps_flown():

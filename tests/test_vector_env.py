@@ -155,14 +155,20 @@ def test_memory_follows_the_running_lanes_not_the_episodes_flown():
     ("uav_mj/CrossingCylinder-v0", {}),                               # a moving cylinder
     ("uav_mj/TwoObstaclesLag-v0", {}),                                # lag, delay and a bank limit that binds
     ("uav_mj/Scenario-v0", {"scenario": "rendered"}),                  # the rendered camera, lane by lane
+    ("uav_mj/Scenario-v0", {"scenario": "fixed_wing"}),                # a banking fixed wing, its camera naive
 ])
 def test_vector_env_equals_single_envs_on_every_feature(env_id, kwargs):
-    if kwargs.get("scenario") == "rendered":
+    if kwargs.get("scenario") in ("rendered", "fixed_wing"):
         from dataclasses import replace
 
         from tasks.learning import two_obstacles_short
         from uav_mj.scenario import SensorSpec
-        kwargs = {"scenario": replace(two_obstacles_short, sensor=SensorSpec(mode="rendered", resolution=32))}
+        if kwargs["scenario"] == "rendered":
+            kwargs = {"scenario": replace(two_obstacles_short, sensor=SensorSpec(mode="rendered", resolution=32))}
+        else:
+            kwargs = {"scenario": replace(two_obstacles_short, sensor=SensorSpec(roll_compensation=False),
+                                          uav=replace(two_obstacles_short.uav, model="fixed_wing",
+                                                      roll_time_constant_s=0.3, max_bank_deg=20.0))}
     vector, sync = pair(env_id, 2, **kwargs)
     same(vector.reset(seed=3)[0], sync.reset(seed=3)[0])
     rng = np.random.default_rng(0)

@@ -28,7 +28,7 @@ class Difficulty:
     mean_radius_m: float         # A = mean radius of those obstacles + the UAV radius
     coverage: float              # eta = lambda pi A^2 (the Boolean model's intensity of covered area)
     mean_free_path_m: float      # 1 / (2 lambda A): mean straight flight to first contact
-    min_turn_radius_m: float     # V^2 / (g tan(bank)), bank = max_bank_deg or NOMINAL_BANK_DEG
+    min_turn_radius_m: float     # V^2 / (g tan(bank)), bank = the bank limit (Scenario.bank_limit_deg) or NOMINAL_BANK_DEG
     free_path_ratio: float       # mean free path over the minimum turn radius
     traversability: float        # AvoidBench: mean free ray length over the probe grid / UAV diameter
     relative_gap_size: float     # AvoidBench: (mean nearest-neighbour spacing - mean obstacle width) / UAV diameter
@@ -45,7 +45,7 @@ def corridor_frame(s: Scenario, xy: np.ndarray) -> np.ndarray:
 
 
 def min_turn_radius(s: Scenario) -> float:
-    bank = s.actuator.max_bank_deg if s.actuator.max_bank_deg is not None else NOMINAL_BANK_DEG
+    bank = s.bank_limit_deg if s.bank_limit_deg is not None else NOMINAL_BANK_DEG   # the fixed wing's, or the clamp
     return s.uav.speed ** 2 / (GRAVITY * math.tan(math.radians(bank)))
 
 
