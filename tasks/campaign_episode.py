@@ -37,6 +37,11 @@ METRIC_COLUMNS = (
     *(f"scene.{f.name}" for f in fields(Difficulty)),
     "recording",
 )
+# The fixed wing's roll (uav_mj.metrics.VehicleMetrics): columns of a table only when some level flies a fixed wing,
+# empty in its unicycle rows (tasks/results.py `columns`).
+VEHICLE_COLUMNS = tuple(f"vehicle.{name}" for name in ("peak_bank_deg", "peak_bank_command_deg", "peak_roll_rate_deg_s",
+                                                       "peak_turn_rate_deg_s", "time_at_bank_limit_s",
+                                                       "bank_tracking_rms_deg"))
 # Measured wall time: differs between runs and engines, so tables are compared without it.
 NONDETERMINISTIC_COLUMNS = ("law_time_per_decision_s",)
 
@@ -76,6 +81,7 @@ def metrics_row(record: EpisodeRecord) -> dict[str, Any]:
             ("max_curvature_per_m", m.max_curvature_per_m), ("jerk_effort_rad2_s5", m.jerk_effort_rad2_s5),
             ("time_at_limit_s", m.time_at_limit_s), ("law_time_per_decision_s", m.law_time_per_decision_s))},
         **{f"scene.{k}": v for k, v in asdict(difficulty(s)).items()},
+        **({} if m.vehicle is None else {c: getattr(m.vehicle, c.removeprefix("vehicle.")) for c in VEHICLE_COLUMNS}),
     }
 
 

@@ -1,14 +1,14 @@
 """Every named task, by name. A task is a `Scenario` declared as data; `--list` shows them all.
 
 `TASKS` is the clean paper suite (the task x law invariant tests fly every one of them, and hold its idealised
-invariants, e.g. ground speed = airspeed); `GALLERY` holds what goes beyond it, the disturbed variants and the
-moving obstacles, which have their own tests; `LEARNING` the short tasks for reinforcement learning
+invariants, e.g. ground speed = airspeed); `GALLERY` holds what goes beyond it, the disturbed variants, the
+moving obstacles and the fixed wing, which have their own tests; `LEARNING` the short tasks for reinforcement learning
 (tasks/learning.py).
 """
 
 from __future__ import annotations
 
-from tasks import disturbed, learning, moving, paper
+from tasks import disturbed, fixed_wing, learning, moving, paper
 from uav_mj.errors import unknown_choice
 from uav_mj.scenario import Scenario
 
@@ -22,10 +22,11 @@ DESCRIPTIONS: dict[str, str] = {
     "size_error_as_flown": "scenario 3 as the paper's numbers were produced: r = 20 m at (400, 20), prior 5 m",
     **disturbed.DESCRIPTIONS,
     **moving.DESCRIPTIONS,
+    **fixed_wing.DESCRIPTIONS,
     **learning.DESCRIPTIONS,
 }
 
-GALLERY: dict[str, Scenario] = {s.name: s for s in (*disturbed.GALLERY, *moving.GALLERY)}
+GALLERY: dict[str, Scenario] = {s.name: s for s in (*disturbed.GALLERY, *moving.GALLERY, *fixed_wing.GALLERY)}
 LEARNING: dict[str, Scenario] = {s.name: s for s in learning.LEARNING}
 ALL_TASKS: dict[str, Scenario] = {**TASKS, **GALLERY, **LEARNING}
 

@@ -12,6 +12,7 @@ from a results table. Without --results it runs (or resumes) the default campaig
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -303,6 +304,145 @@ def campaign_section(results: Path, out: Path) -> list[str]:
     return lines
 
 
+# ------------------------------------------------------------------------------------------------ the fixed wing
+
+CAMPAIGNS_DIR = Path(__file__).resolve().parent / "campaigns"
+FIXED_WING_CAMPAIGNS = (CAMPAIGNS_DIR / "fixed_wing_paper.toml", CAMPAIGNS_DIR / "fixed_wing_field.toml")
+FIXED_WING_TAU_S, FIXED_WING_BANK_DEG = 0.5, 30.0   # the sweeps' fixed point: each sweep holds the other here
+
+
+def vehicle_of(row: dict[str, str]) -> tuple[str, float | None, float | None, bool]:
+    """(model, roll time constant s, bank limit deg, roll compensation) of a campaign row, from its level's
+    overrides (the fixed wing's defaults where a level leaves them)."""
+    from uav_mj.scenario import FIXED_WING_BANK_DEG, FIXED_WING_ROLL_TIME_CONSTANT_S
+
+    if row.get("dist.uav.model", "") != "fixed_wing":
+        return "unicycle", None, None, True
+    tau, bank = _num(row.get("dist.uav.roll_time_constant_s", "")), _num(row.get("dist.uav.max_bank_deg", ""))
+    return ("fixed_wing", FIXED_WING_ROLL_TIME_CONSTANT_S if math.isnan(tau) else tau,
+            FIXED_WING_BANK_DEG if math.isnan(bank) else bank, row.get("dist.sensor.roll_compensation", "") != "false")
+
+
+def fixed_wing_cells(rows: list[dict[str, str]]) -> dict[tuple, dict[str, float]]:
+    """(law, model, tau, bank, compensated) -> n, success rate (Wilson interval), collision rate, mean and minimum
+    of the episodes' minimum surface clearance."""
+    from uav_mj.stats import wilson
+
+    groups: dict[tuple, list[dict[str, str]]] = {}
+    for r in rows:
+        groups.setdefault((r["law"], *vehicle_of(r)), []).append(r)
+    cells = {}
+    for key, rs in groups.items():
+        iv = wilson(sum(r["success"] == "true" for r in rs), len(rs))
+        clearance = np.array([_num(r["min_clearance_m"]) for r in rs])
+        finite = clearance[np.isfinite(clearance)]
+        cells[key] = {"n": len(rs), "success": iv.estimate, "low": iv.low, "high": iv.high,
+                      "collision": float(np.mean([r["collision"] == "true" for r in rs])),
+                      "clearance": float(finite.mean()) if finite.size else math.nan,
+                      "worst_clearance": float(finite.min()) if finite.size else math.nan}
+    return cells
+
+
+def plot_fixed_wing(families: dict[str, list[dict[str, str]]], sweep: str, path: Path) -> Path:
+    """Success rate (95 % Wilson) and mean minimum clearance against the roll time constant (`sweep` = "tau", the
+    bank limit at 30 deg) or the bank limit ("bank", tau at 0.5 s), one column per scene family; every law a colour,
+    compensated camera solid, naive dashed, the unicycle at the left."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, len(families), figsize=(5.6 * len(families), 7.2), squeeze=False)
+    for col, (family, rows) in enumerate(families.items()):
+        cells = fixed_wing_cells(rows)
+        laws = sorted({k[0] for k in cells})
+        if sweep == "tau":
+            xs = sorted({k[2] for k in cells if k[1] == "fixed_wing" and k[3] == FIXED_WING_BANK_DEG})
+            pick = lambda law, x, c: (law, "fixed_wing", x, FIXED_WING_BANK_DEG, c)  # noqa: E731
+            label = "roll time constant τ (s), bank limit 30°"
+        else:
+            xs = sorted({k[3] for k in cells if k[1] == "fixed_wing" and k[2] == FIXED_WING_TAU_S})
+            pick = lambda law, x, c: (law, "fixed_wing", FIXED_WING_TAU_S, x, c)  # noqa: E731
+            label = "bank limit (deg), τ = 0.5 s"
+        positions = np.arange(len(xs) + 1)
+        for j, law in enumerate(laws):
+            colour = f"C{j % 10}"
+            uni = cells.get((law, "unicycle", None, None, True))
+            for comp, style, marker in ((True, "-", "o"), (False, "--", "x")):
+                pts = [cells.get(pick(law, x, comp)) for x in xs]
+                ys = [uni] + pts
+                keep = [i for i, v in enumerate(ys) if v is not None]
+                for row, metric in ((0, "success"), (1, "clearance")):
+                    values = np.array([ys[i][metric] for i in keep]) * (100.0 if metric == "success" else 1.0)
+                    axes[row, col].plot(positions[keep] + 0.04 * (j - len(laws) / 2), values, style, marker=marker,
+                                        ms=4, lw=1.1, color=colour,
+                                        label=f"{law}{'' if comp else ' (naive)'}" if row == 0 else None)
+        for row, ylabel in ((0, "success rate (%)"), (1, "mean min clearance to a surface (m)")):
+            ax = axes[row, col]
+            ax.set_xticks(positions, ["unicycle"] + [f"{x:g}" for x in xs])
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        axes[0, col].set_title(f"{family} ({len({r['id'] for r in rows})} episodes)", fontsize=10)
+        axes[0, col].set_ylim(-5, 105)
+        axes[1, col].set_xlabel(label)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.suptitle("Fixed wing: solid = roll-compensated camera, dashed = naive", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
+    """Per family and law: the unicycle, the fixed wing at its defaults (tau 0.5 s, 30 deg) with and without roll
+    compensation, and the worst fixed-wing level: success and mean minimum clearance."""
+    lines = ["| family | law | unicycle | fixed wing, compensated | fixed wing, naive | worst fixed-wing level |",
+             "|---|---|---|---|---|---|"]
+    fmt = lambda c: "—" if c is None else f"{100 * c['success']:.0f} % · {c['clearance']:.1f} m"  # noqa: E731
+    for family, rows in families.items():
+        cells = fixed_wing_cells(rows)
+        for law in sorted({k[0] for k in cells}):
+            uni = cells.get((law, "unicycle", None, None, True))
+            on = cells.get((law, "fixed_wing", FIXED_WING_TAU_S, FIXED_WING_BANK_DEG, True))
+            off = cells.get((law, "fixed_wing", FIXED_WING_TAU_S, FIXED_WING_BANK_DEG, False))
+            fw = [(k, v) for k, v in cells.items() if k[0] == law and k[1] == "fixed_wing"]
+            worst = min(fw, key=lambda kv: (kv[1]["success"], kv[1]["clearance"]), default=None)
+            where = "—" if worst is None else (f"{fmt(worst[1])} (τ {worst[0][2]:g} s, {worst[0][3]:g}°, "
+                                               f"{'compensated' if worst[0][4] else 'naive'})")
+            lines.append(f"| {family} | {law} | {fmt(uni)} | {fmt(on)} | {fmt(off)} | {where} |")
+    return lines
+
+
+def run_fixed_wing(where: Path, workers: int) -> list[Path]:
+    """Run (or resume) the fixed-wing campaigns on the batched engine; their results tables."""
+    from tasks.campaign import run_campaign
+    from tasks.campaign_spec import expand, load_spec
+
+    tables = []
+    for campaign in FIXED_WING_CAMPAIGNS:
+        spec = load_spec(campaign)
+        tables.append(where / f"{spec.name}.csv")
+        run_campaign(expand(spec), tables[-1], workers=workers, progress=True)
+    return tables
+
+
+def fixed_wing_section(results: Sequence[Path], out: Path) -> list[str]:
+    """The fixed-wing study from its results tables (one per scene family: tasks/campaigns/fixed_wing_*.toml)."""
+    from tasks.results import read_table
+
+    families: dict[str, list[dict[str, str]]] = {}
+    for path in results:
+        for r in read_table(path):
+            families.setdefault(r["generator"], []).append(r)
+    tau_png = plot_fixed_wing(families, "tau", out / "fixed_wing_roll_time_constant.png")
+    bank_png = plot_fixed_wing(families, "bank", out / "fixed_wing_bank_limit.png")
+    n = sum(len(rows) for rows in families.values())
+    return ["## The fixed wing", "",
+            f"A fixed wing that turns by banking (docs/fixed_wing.md) against the paper's unicycle: {n} episodes, "
+            "every law, the roll time constant swept at a 30° bank limit and the bank limit at τ = 0.5 s, the "
+            "rolled camera read with roll compensation (solid) and naively (dashed). Cells: success rate and mean "
+            "minimum surface clearance.", "",
+            f"![roll time constant]({tau_png.name})", "", f"![bank limit]({bank_png.name})", "",
+            *fixed_wing_table(families), ""]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     return guarded(_main, argv)
 
@@ -320,7 +460,14 @@ def _main(argv: Sequence[str] | None) -> int:
     p.add_argument("--no-leaderboard", action="store_true", help="skip the leaderboard")
     p.add_argument("--leaderboard-results", type=Path, metavar="CSV",
                    help="build the leaderboard from this results table (flown under the protocol) instead")
+    p.add_argument("--no-fixed-wing", action="store_true", help="skip the fixed-wing study")
+    p.add_argument("--fixed-wing-results", type=Path, nargs="+", metavar="CSV",
+                   help="build the fixed-wing study from these results tables (tasks/campaigns/fixed_wing_*.toml "
+                        "flown) instead of running (or resuming) its campaigns into <out>/fixed_wing/")
     args = p.parse_args(argv)
+    for path in args.fixed_wing_results or ():
+        if not path.is_file():
+            raise InputError(f"--fixed-wing-results {str(path)!r} does not exist")
     if args.leaderboard_results is not None and not args.leaderboard_results.is_file():
         raise InputError(f"--leaderboard-results {str(args.leaderboard_results)!r} does not exist")
     if args.workers < 1:
@@ -358,6 +505,8 @@ def _main(argv: Sequence[str] | None) -> int:
         lines += checks_section(out)
     if not args.no_leaderboard:
         lines += leaderboard_section(out, args.workers, args.leaderboard_results)
+    if not args.no_fixed_wing:
+        lines += fixed_wing_section(args.fixed_wing_results or run_fixed_wing(out / "fixed_wing", args.workers), out)
     if results is not None:
         lines += campaign_section(results, out)
     report = out / "report.md"

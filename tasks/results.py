@@ -2,7 +2,8 @@
 
 Columns: `id` (stable hash of the episode's full configuration), `generator`, `kind`, `level`, `seed`, `law`, then
 every generator parameter as `gen.<name>`, every law parameter as `law.<name>`, every disturbance override as
-`dist.<section>.<key>` (empty where a row has none), then the metrics (tasks/campaign_episode.py METRIC_COLUMNS).
+`dist.<section>.<key>` (empty where a row has none), then the metrics (tasks/campaign_episode.py METRIC_COLUMNS; and
+VEHICLE_COLUMNS, the fixed wing's roll, when some level flies a fixed wing: empty in the unicycle's rows).
 Floats are written with `repr`, so reading a table back gives the exact numbers.
 
 Crash safety: a row is one `write` of a whole line followed by flush + fsync. A kill mid-write can leave only a
@@ -18,7 +19,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable
 
-from tasks.campaign_episode import METRIC_COLUMNS
+from tasks.campaign_episode import METRIC_COLUMNS, VEHICLE_COLUMNS
 from uav_mj.errors import InputError
 
 KEY_COLUMNS = ("id", "generator", "kind", "level", "seed", "law")
@@ -26,12 +27,14 @@ KEY_COLUMNS = ("id", "generator", "kind", "level", "seed", "law")
 
 def columns(configs: Iterable[dict[str, Any]]) -> list[str]:
     gen, law, dist = set(), set(), set()
+    fixed_wing = False
     for c in configs:
         gen.update(c["gen"])
         law.update(c["law_params"])
         dist.update(f"{s}.{k}" for s, values in c["overrides"].items() for k in values)
+        fixed_wing = fixed_wing or c["overrides"].get("uav", {}).get("model") == "fixed_wing"
     return [*KEY_COLUMNS, *(f"gen.{k}" for k in sorted(gen)), *(f"law.{k}" for k in sorted(law)),
-            *(f"dist.{k}" for k in sorted(dist)), *METRIC_COLUMNS]
+            *(f"dist.{k}" for k in sorted(dist)), *METRIC_COLUMNS, *(VEHICLE_COLUMNS if fixed_wing else ())]
 
 
 def _cell(v: Any) -> str:

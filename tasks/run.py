@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
 def listing() -> str:
     lines = ["tasks:"]
     lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in TASKS]
-    lines.append("disturbance gallery (tasks too):")
+    lines.append("gallery: disturbances, moving cylinders, the fixed wing (tasks too):")
     lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in GALLERY]
     lines.append("short tasks for learning (tasks too; docs/rl.md):")
     lines += [f"  {name:<18} {DESCRIPTIONS.get(name, '')}" for name in LEARNING]

@@ -46,3 +46,27 @@ def test_report_rejects_bad_input(tmp_path: Path, capsys) -> None:
     assert main(["--workers", "0", "--out", str(tmp_path)]) == 2
     assert main(["--leaderboard-results", str(tmp_path / "none.csv"), "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.count("error: ") == 3
+
+
+def test_fixed_wing_section(tmp_path: Path) -> None:
+    """The fixed-wing study's figures and table from a tiny campaign: two laws, the unicycle and two fixed-wing
+    levels per sweep, compensated and naive, on one short head-on course."""
+    from tasks.report import fixed_wing_section
+
+    fw = {"model": "fixed_wing"}
+    levels = {"unicycle": {},
+              "tau0.1": {"uav": {**fw, "roll_time_constant_s": 0.1, "max_bank_deg": 30.0}},
+              "tau0.5": {"uav": {**fw, "roll_time_constant_s": 0.5, "max_bank_deg": 30.0}},
+              "bank15_naive": {"uav": {**fw, "roll_time_constant_s": 0.5, "max_bank_deg": 15.0},
+                               "sensor": {"roll_compensation": False}},
+              "tau0.5_naive": {"uav": {**fw, "roll_time_constant_s": 0.5, "max_bank_deg": 30.0},
+                               "sensor": {"roll_compensation": False}}}
+    spec = spec_from_dict({"name": "fw", "laws": ["expansion_rate", "distance"], "seeds": 1, "levels": levels,
+                           "generators": [{"kind": "head_on", "label": "course", "params": {
+                               "length_m": 120.0, "speed": 6.0}}]})
+    run_campaign(expand(spec), tmp_path / "fw.csv")
+    text = "\n".join(fixed_wing_section([tmp_path / "fw.csv"], tmp_path))
+    for name in ("fixed_wing_roll_time_constant.png", "fixed_wing_bank_limit.png"):
+        assert (tmp_path / name).read_bytes().startswith(PNG) and name in text
+    assert "| course | expansion_rate |" in text and "| course | distance |" in text
+    assert text.count("\n| course |") == 2
