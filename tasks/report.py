@@ -336,7 +336,11 @@ def fixed_wing_cells(rows: list[dict[str, str]]) -> dict[tuple, dict[str, float]
         iv = wilson(sum(r["success"] == "true" for r in rs), len(rs))
         clearance = np.array([_num(r["min_clearance_m"]) for r in rs])
         finite = clearance[np.isfinite(clearance)]
+        bank = np.array([_num(r.get("vehicle.peak_bank_deg", "")) for r in rs])
+        bank = bank[np.isfinite(bank)]
         cells[key] = {"n": len(rs), "success": iv.estimate, "low": iv.low, "high": iv.high,
+                      "peak_bank": float(np.median(bank)) if bank.size else math.nan,
+                      "max_bank": float(bank.max()) if bank.size else math.nan,
                       "collision": float(np.mean([r["collision"] == "true" for r in rs])),
                       "clearance": float(finite.mean()) if finite.size else math.nan,
                       "worst_clearance": float(finite.min()) if finite.size else math.nan}
@@ -393,8 +397,8 @@ def plot_fixed_wing(families: dict[str, list[dict[str, str]]], sweep: str, path:
 def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
     """Per family and law: the unicycle, the fixed wing at its defaults (tau 0.5 s, 30 deg) with and without roll
     compensation, and the worst fixed-wing level: success and mean minimum clearance."""
-    lines = ["| family | law | unicycle | fixed wing, compensated | fixed wing, naive | worst fixed-wing level |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| family | law | unicycle | fixed wing, compensated | fixed wing, naive | worst fixed-wing level | "
+             "peak bank, median / max (deg) |", "|---|---|---|---|---|---|---|"]
     fmt = lambda c: "—" if c is None else f"{100 * c['success']:.0f} % · {c['clearance']:.1f} m"  # noqa: E731
     for family, rows in families.items():
         cells = fixed_wing_cells(rows)
@@ -406,7 +410,10 @@ def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
             worst = min(fw, key=lambda kv: (kv[1]["success"], kv[1]["clearance"]), default=None)
             where = "—" if worst is None else (f"{fmt(worst[1])} (τ {worst[0][2]:g} s, {worst[0][3]:g}°, "
                                                f"{'compensated' if worst[0][4] else 'naive'})")
-            lines.append(f"| {family} | {law} | {fmt(uni)} | {fmt(on)} | {fmt(off)} | {where} |")
+            banks = [v["peak_bank"] for _, v in fw]
+            peak = (f"{np.nanmedian(banks):.1f} / {np.nanmax([v['max_bank'] for _, v in fw]):.1f}"
+                    if fw and np.isfinite(banks).any() else "—")
+            lines.append(f"| {family} | {law} | {fmt(uni)} | {fmt(on)} | {fmt(off)} | {where} | {peak} |")
     return lines
 
 
@@ -438,7 +445,8 @@ def fixed_wing_section(results: Sequence[Path], out: Path) -> list[str]:
             f"A fixed wing that turns by banking (docs/fixed_wing.md) against the paper's unicycle: {n} episodes, "
             "every law, the roll time constant swept at a 30° bank limit and the bank limit at τ = 0.5 s, the "
             "rolled camera read with roll compensation (solid) and naively (dashed). Cells: success rate and mean "
-            "minimum surface clearance.", "",
+            "minimum surface clearance; peak bank: the median of the levels' median peak banks, and the largest "
+            "peak bank of any episode.", "",
             f"![roll time constant]({tau_png.name})", "", f"![bank limit]({bank_png.name})", "",
             *fixed_wing_table(families), ""]
 

@@ -900,3 +900,24 @@ def test_receiver_works_with_sigint_ignored_here() -> None:
                           env={**os.environ, "CI": "1"})
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "2 passed" in proc.stdout
+
+
+def test_a_fixed_wing_recording_has_its_bank_and_roll_rate(tmp_path: Path) -> None:
+    """The fixed wing's series: achieved and commanded bank, roll rate, the autopilot's turn-rate command, in deg;
+    the unicycle's recording has none of them."""
+    from tasks.fixed_wing import forest_fixed_wing
+
+    scenario = replace(forest_fixed_wing, sim=Sim(time_limit_s=30.0))
+    law = LAWS["tau_saccade"]
+    rec = run_episode(make_environment(scenario, law.policy(law.Params())))
+    data = _read(_save(rec, tmp_path / "fw.rrd", rate_hz=None, controller=law.name, params={}))
+    for entity, values in (("state/bank/achieved", rec.bank), ("state/bank/commanded", rec.bank_command),
+                           ("state/roll_rate", rec.roll_rate), ("state/turn_rate_command", rec.turn_rate_command)):
+        t, v = _scalars(data, entity)
+        np.testing.assert_allclose(v, np.degrees(values), rtol=1e-12)
+    assert np.max(np.abs(rec.bank)) > np.radians(10.0)
+    titles = {v["ViewBlueprint:display_name"][0] for v in _time_series_views(tmp_path / "fw.rrd")}
+    assert {"bank φ [deg]", "roll rate dφ/dt [deg/s]"} <= titles
+    plain = run_episode(make_environment(replace(scenario, uav=replace(scenario.uav, model="unicycle")),
+                                         law.policy(law.Params())))
+    assert not any("bank" in e or "roll_rate" in e for e in _read(_save(plain, tmp_path / "uni.rrd")))

@@ -212,7 +212,7 @@ class CubemapCamera:
         the pixel that looks horizontally at azimuth centres[k] relative to the heading, as (buffer column, OpenGL
         row, inside). The heading frame is the level body the airframe rolls in; each direction is projected into
         the face it meets (the largest forward component among the rendered faces); `inside` is False where that
-        face does not hold it (4 faces and a bank above ~35 deg: it is in the up or down face)."""
+        face does not hold it (4 faces and a bank above 45 deg: it is in the up or down face)."""
         r = self.resolution
         frame = data.xmat[self._heading_body].reshape(3, 3)           # columns: the level frame's x, y, z in world
         a = self.centres
