@@ -29,7 +29,7 @@ from uav_mj.episode import run_episode
 from uav_mj.errors import ValidationError
 from uav_mj.fixed_wing import GRAVITY
 from uav_mj.metrics import evaluate
-from uav_mj.scenario import Actuator, Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, scenario_from_dict
+from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, scenario_from_dict
 from uav_mj.sensors import rolled_chord
 
 FAST = dict(model="fixed_wing", roll_time_constant_s=0.0, max_roll_rate_deg_s=1e6)

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_mj.fixed_wing import GRAVITY
 from uav_mj.scenario import Scenario
-from uav_mj.world import GRAVITY
 
 CORRIDOR_M = 50.0            # half-width of the corridor the static measures look at (m)
 NOMINAL_BANK_DEG = 30.0      # bank limit assumed for the minimum turn radius when a scenario sets none

@@ -21,7 +21,7 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco.wrapper import MjModel as DmMjModel
 
-from uav_mj.fixed_wing import GRAVITY, Autopilot, turn_rate_limit as coordinated_turn_rate
+from uav_mj.fixed_wing import GRAVITY, Autopilot, turn_rate_limit as coordinated_turn_rate  # noqa: F401 (GRAVITY: re-exported)
 from uav_mj.scenario import Scenario
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
