@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from controllers.registry import (DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, parse_params)
-from tasks import disturbed, moving, overrides
+from tasks import disturbed, fixed_wing, moving, overrides
 from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from tasks.cli import Parser, check_writable_dir, guarded
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="rendered: pixels per cubemap face side (the geometric camera ignores it, with a warning)")
     camera.add_argument("--sensor-rate", type=float, metavar="HZ", help="camera frames per second")
     camera.add_argument("--estimator", choices=ESTIMATORS, help="expansion-rate estimator")
+    camera.add_argument("--roll-compensation", choices=("on", "off"),
+                        help="a fixed wing's rolled camera: read along the world horizon with the known bank (on) or "
+                             "the rolled image row as if level (off); docs/fixed_wing.md")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default logs/)")
     p.add_argument("--summary", type=Path, help="summary JSON path (default: beside the recording in --out)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd recording")
@@ -89,6 +92,7 @@ def listing() -> str:
     lines = rows("tasks:", TASKS)
     lines += rows("disturbance gallery (tasks too):", [s.name for s in disturbed.GALLERY])
     lines += rows("moving cylinders (tasks too; docs/moving.md):", [s.name for s in moving.GALLERY])
+    lines += rows("the fixed wing and the forest (tasks too; docs/fixed_wing.md):", [s.name for s in fixed_wing.GALLERY])
     lines += rows("short tasks for learning (tasks too; docs/rl.md):", LEARNING)
     lines.append("controllers (parameters: name = default [unit] meaning):")
     for law in LAWS.values():
@@ -122,8 +126,10 @@ def _resolve(args: argparse.Namespace) -> tuple[Scenario, str]:
 
 
 def _with_camera(scenario: Scenario, args: argparse.Namespace) -> Scenario:
+    compensation = None if args.roll_compensation is None else args.roll_compensation == "on"
     overrides = {key: value for key, value in (("mode", args.sensor), ("resolution", args.resolution),
-                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator))
+                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator),
+                                               ("roll_compensation", compensation))
                  if value is not None}
     return replace(scenario, sensor=replace(scenario.sensor, **overrides)) if overrides else scenario
 
@@ -134,7 +140,15 @@ def human_summary(data: dict) -> str:
              f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"]
     c = data["sensor"]
     camera = (f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric")
-    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}")
+    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}"
+                 + (f", roll compensation {'on' if c['roll_compensation'] else 'off'}"
+                    if "roll_compensation" in c else ""))
+    v = data.get("vehicle")
+    if v:
+        lines.append(f"  vehicle: {v['model']}, bank limit {v['max_bank_deg']:g} deg, roll time constant "
+                     f"{v['roll_time_constant_s']:g} s, roll rate limit {v['max_roll_rate_deg_s']:g} deg/s; peak bank "
+                     f"{v['peak_bank_deg']:.2f} deg, roll rate {v['peak_roll_rate_deg_s']:.2f} deg/s, turn rate "
+                     f"{v['peak_turn_rate_deg_s']:.2f} deg/s; {v['time_at_bank_limit_s']:.1f} s at the bank limit")
     obstacles = data["obstacles"]
     named = listed([o["min_clearance_m"] for o in obstacles])
     if len(named) < len(obstacles):
@@ -314,6 +328,9 @@ def _main(argv: Sequence[str] | None) -> int:
         return 0
     scenario, task_name = _resolve(args)
     scenario = _with_camera(overrides.apply(scenario, args), args)
+    if args.roll_compensation is not None and not scenario.uav.fixed_wing:
+        print(f"warning: --roll-compensation {args.roll_compensation} has no effect on the unicycle (its camera never "
+              "rolls; [uav] model = \"fixed_wing\" banks)", file=sys.stderr)
     if args.resolution is not None and not scenario.sensor.rendered:  # a warning: the run is still the one asked for
         print(f"warning: --resolution {args.resolution} has no effect with the geometric camera "
               "(add --sensor rendered to render images)", file=sys.stderr)
