@@ -12,8 +12,8 @@ import time
 # glfw and warns that there is no DISPLAY).
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import bench.disturbance_overhead  # noqa: E402,F401  (registers P4)
 import bench.campaign_measures  # noqa: E402,F401  (registers C1, C2)
+import bench.disturbance_overhead  # noqa: E402,F401  (registers P4)
 import bench.engine_measures  # noqa: E402,F401  (registers C3, P3d)
 import bench.rl_measures  # noqa: E402,F401  (registers P7)
 from bench.measures import MEASURES, Bench  # noqa: E402
@@ -35,9 +35,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"# {'met' if m.met(value) else 'NOT met'}: {explanation}", flush=True)
     # ru_maxrss is in KiB on Linux.
     print(f"MEM_MB {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} -")
-    print(f"# peak resident memory of this process (getrusage ru_maxrss); whole bench run "
-          f"{time.perf_counter() - start:.0f} s, best of {bench.repeats} repeats per timing"
-          f"{', --quick' if args.quick else ''}")
+    print(
+        f"# peak resident memory of this process (getrusage ru_maxrss); whole bench run "
+        f"{time.perf_counter() - start:.0f} s, best of {bench.repeats} repeats per timing"
+        f"{', --quick' if args.quick else ''}"
+    )
     return 0
 
 

@@ -26,8 +26,9 @@ def wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def fly(scenario: Scenario, p: Params = Params()) -> np.ndarray:
+def fly(scenario: Scenario, p: Params | None = None) -> np.ndarray:
     """Fly the scenario to the goal, a collision or the time limit; returns rows (t, x, y, psi) per control step."""
+    p = Params() if p is None else p
     speed = scenario.uav.speed
     dt = scenario.sim.timestep_s
     period = scenario.sim.control_period_s

@@ -27,9 +27,9 @@ from bench.measures import Bench, measure
 from tasks.campaign.backends import local_pool, local_ray, run_local, run_ray
 from tasks.campaign.spec import expand, spec_from_dict
 
-ROUNDS = 3          # interleaved rounds per phase (full run)
-QUICK_ROUNDS = 2    # --quick: half the episodes, still a best of two
-CHUNK = None        # episodes per task: the campaign CLI's default (tasks.campaign.backends._chunks: guided, for ENGINE)
+ROUNDS = 3  # interleaved rounds per phase (full run)
+QUICK_ROUNDS = 2  # --quick: half the episodes, still a best of two
+CHUNK = None  # episodes per task: the campaign CLI's default (tasks.campaign.backends._chunks: guided, for ENGINE)
 # The backends' scaling is measured on the reference engine, one episode per run_episode: the batched engine flies
 # a worker's whole task in one lockstep batch, whose cost hardly grows with its size, so splitting a small campaign
 # over two workers gains little there (the batched engine's own gain is C3).
@@ -52,11 +52,20 @@ def _time(results) -> float:
 def _timings(quick: bool) -> dict[str, float]:
     configs = _configs(quick)
     rounds = QUICK_ROUNDS if quick else ROUNDS
-    best = {"one": float("inf"), "two": float("inf"), "two_ray_up": float("inf"), "ray": float("inf"),
-            "ray_init": float("nan"), "n": len(configs), "rounds": rounds}
+    best = {
+        "one": float("inf"),
+        "two": float("inf"),
+        "two_ray_up": float("inf"),
+        "ray": float("inf"),
+        "ray_init": float("nan"),
+        "n": len(configs),
+        "rounds": rounds,
+    }
     start = time.perf_counter()
     pool = local_pool(2)
-    _time(lambda: run_local(configs[:8], 2, "none", "logs", chunk=1, pool=pool, engine=ENGINE))   # start and warm both workers
+    _time(
+        lambda: run_local(configs[:8], 2, "none", "logs", chunk=1, pool=pool, engine=ENGINE)
+    )  # start and warm both workers
     best["pool_init"] = time.perf_counter() - start
     # One worker is a warm pool of one: the same code path and IPC as two. (The bench process itself is no fair
     # single worker: after the other measures its heap and garbage collector make episodes slower than a fresh
@@ -66,25 +75,33 @@ def _timings(quick: bool) -> dict[str, float]:
     ray = None
     ray_session = contextlib.ExitStack()
     try:
-        for _ in range(rounds):   # C1, Ray not running
-            best["one"] = min(best["one"], _time(lambda: run_local(configs, 1, "none", "logs", chunk=CHUNK,
-                                                                   pool=pool1, engine=ENGINE)))
-            best["two"] = min(best["two"], _time(lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK,
-                                                                   pool=pool, engine=ENGINE)))
+        for _ in range(rounds):  # C1, Ray not running
+            best["one"] = min(
+                best["one"],
+                _time(lambda: run_local(configs, 1, "none", "logs", chunk=CHUNK, pool=pool1, engine=ENGINE)),
+            )
+            best["two"] = min(
+                best["two"], _time(lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK, pool=pool, engine=ENGINE))
+            )
         try:
             import ray
         except ImportError:
             ray = None
-        if ray is not None:   # C2, Ray up
+        if ray is not None:  # C2, Ray up
             start = time.perf_counter()
-            ray_session.enter_context(local_ray(2))   # its session files removed at the end, not in /tmp/ray
+            ray_session.enter_context(local_ray(2))  # its session files removed at the end, not in /tmp/ray
             best["ray_init"] = time.perf_counter() - start
-            _time(lambda: run_ray(configs[:8], 2, "none", "logs", None, chunk=1, engine=ENGINE))   # start and warm both workers
+            _time(
+                lambda: run_ray(configs[:8], 2, "none", "logs", None, chunk=1, engine=ENGINE)
+            )  # start and warm both workers
             for _ in range(rounds):
-                best["two_ray_up"] = min(best["two_ray_up"], _time(
-                    lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK, pool=pool, engine=ENGINE)))
-                best["ray"] = min(best["ray"], _time(lambda: run_ray(configs, 2, "none", "logs", None,
-                                                                     chunk=CHUNK, engine=ENGINE)))
+                best["two_ray_up"] = min(
+                    best["two_ray_up"],
+                    _time(lambda: run_local(configs, 2, "none", "logs", chunk=CHUNK, pool=pool, engine=ENGINE)),
+                )
+                best["ray"] = min(
+                    best["ray"], _time(lambda: run_ray(configs, 2, "none", "logs", None, chunk=CHUNK, engine=ENGINE))
+                )
     finally:
         pool.shutdown()
         pool1.shutdown()
@@ -95,10 +112,12 @@ def _timings(quick: bool) -> dict[str, float]:
 @measure("C1", ">=1.8")
 def two_workers_speedup(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
-    return t["one"] / t["two"], (f"{t['n']} campaign episodes: 1 forkserver worker {t['one']:.2f} s, "
-                                 f"2 forkserver workers {t['two']:.2f} s (run_local on warm pools, guided "
-                                 f"tasks; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
-                                 f"best of {t['rounds']} interleaved rounds, Ray not running)")
+    return t["one"] / t["two"], (
+        f"{t['n']} campaign episodes: 1 forkserver worker {t['one']:.2f} s, "
+        f"2 forkserver workers {t['two']:.2f} s (run_local on warm pools, guided "
+        f"tasks; start-up and warm-up {t['pool_init']:.1f} s, once per campaign; "
+        f"best of {t['rounds']} interleaved rounds, Ray not running)"
+    )
 
 
 @measure("C2", ">=0.9")
@@ -106,7 +125,9 @@ def ray_versus_pool(b: Bench) -> tuple[float, str]:
     t = _timings(b.quick)
     if t["ray"] == float("inf"):
         return float("nan"), "ray is not installed (pip install -e '.[ray]')"
-    return t["two_ray_up"] / t["ray"], (f"{t['n']} episodes on 2 CPUs: local pool {t['two_ray_up']:.2f} s, Ray "
-                                        f"{t['ray']:.2f} s (local instance, both warm, guided tasks, "
-                                        f"best of {t['rounds']} interleaved rounds with Ray up; ray.init took "
-                                        f"{t['ray_init']:.1f} s)")
+    return t["two_ray_up"] / t["ray"], (
+        f"{t['n']} episodes on 2 CPUs: local pool {t['two_ray_up']:.2f} s, Ray "
+        f"{t['ray']:.2f} s (local instance, both warm, guided tasks, "
+        f"best of {t['rounds']} interleaved rounds with Ray up; ray.init took "
+        f"{t['ray_init']:.1f} s)"
+    )

@@ -48,10 +48,13 @@ def _rows(results) -> dict[str, dict]:
 
 def _same(a: dict, b: dict) -> bool:
     """Every metric equal (NaN equal to NaN)."""
+
     def eq(x, y) -> bool:
         return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
-    return a.keys() == b.keys() and all(a[k].keys() == b[k].keys() and all(eq(a[k][m], b[k][m]) for m in a[k])
-                                        for k in a)
+
+    return a.keys() == b.keys() and all(
+        a[k].keys() == b[k].keys() and all(eq(a[k][m], b[k][m]) for m in a[k]) for k in a
+    )
 
 
 def _peak_rss_mb() -> tuple[int, float]:
@@ -67,9 +70,9 @@ def _c3(quick: bool) -> dict:
     best = {"episode": math.inf, "batch": math.inf}
     rows: dict[str, dict] = {}
     try:
-        _rows(run_local(configs[:4], 2, "none", "logs", chunk=1, pool=pool, engine="batch"))   # warm both workers
+        _rows(run_local(configs[:4], 2, "none", "logs", chunk=1, pool=pool, engine="batch"))  # warm both workers
         for r in range(QUICK_ROUNDS if quick else ROUNDS):
-            for engine in (("episode", "batch") if r % 2 == 0 else ("batch", "episode")):
+            for engine in ("episode", "batch") if r % 2 == 0 else ("batch", "episode"):
                 start = time.perf_counter()
                 rows[engine] = _rows(run_local(configs, 2, "none", "logs", pool=pool, engine=engine))
                 best[engine] = min(best[engine], time.perf_counter() - start)
@@ -77,8 +80,14 @@ def _c3(quick: bool) -> dict:
     finally:
         pool.shutdown()
     driver_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"n": len(configs), **best, "same": _same(rows["episode"], rows["batch"]), "workers_mb": sorted(
-        peaks.values()), "driver_mb": driver_mb, "rounds": QUICK_ROUNDS if quick else ROUNDS}
+    return {
+        "n": len(configs),
+        **best,
+        "same": _same(rows["episode"], rows["batch"]),
+        "workers_mb": sorted(peaks.values()),
+        "driver_mb": driver_mb,
+        "rounds": QUICK_ROUNDS if quick else ROUNDS,
+    }
 
 
 @measure("C3", ">=5")
@@ -92,7 +101,8 @@ def one_engine_campaign(b: Bench) -> tuple[float, str]:
         f"chunks: --engine episode {t['episode']:.1f} s ({t['episode'] / n * 1e3:.0f} ms per episode), --engine batch "
         f"{t['batch']:.1f} s ({t['batch'] / n * 1e3:.0f} ms per episode); every metric equal: {t['same']}; peak "
         f"memory {memory:.0f} MB (workers {workers} MB + this process {t['driver_mb']:.0f} MB); best of "
-        f"{t['rounds']}")
+        f"{t['rounds']}"
+    )
 
 
 @measure("P3d", "<=1.3")
@@ -103,8 +113,9 @@ def disturbed_batch_overhead(b: Bench) -> tuple[float, str]:
     best = {"clean": math.inf, "disturbed": math.inf}
     steps = {}
     for r in range(max(2, min(b.repeats, 3))):
-        for name, s in ((("clean", clean), ("disturbed", noisy)) if r % 2 == 0
-                        else (("disturbed", noisy), ("clean", clean))):
+        for name, s in (
+            (("clean", clean), ("disturbed", noisy)) if r % 2 == 0 else (("disturbed", noisy), ("clean", clean))
+        ):
             cpu = time.process_time()
             records = run_batch([dataclasses.replace(s, seed=i) for i in range(BATCH)], policy)
             best[name] = min(best[name], time.process_time() - cpu)
@@ -113,4 +124,5 @@ def disturbed_batch_overhead(b: Bench) -> tuple[float, str]:
     return per["disturbed"] / per["clean"], (
         f"run_batch of {BATCH} x {b.scenario.name}/{law.name}: clean {per['clean']:.1f} us CPU per "
         f"episode-control-step, every disturbance on (seeds 0-{BATCH - 1}: each lane its own turbulence, noise and "
-        f"dropout) {per['disturbed']:.1f} us")
+        f"dropout) {per['disturbed']:.1f} us"
+    )

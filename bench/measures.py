@@ -12,10 +12,10 @@ import dataclasses
 import operator
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Callable
 
 import mujoco
 import numpy as np
@@ -37,7 +37,7 @@ QUICK_TIME_LIMIT_S = 500.0  # --quick: the first 500 s of the 1126 s episode (pa
 @dataclass(frozen=True)
 class Measure:
     id: str
-    target: str                  # ">=0.5" or "<=2.0"
+    target: str  # ">=0.5" or "<=2.0"
     fn: Callable[[Bench], tuple[float, str]]
 
     def met(self, value: float) -> bool:
@@ -55,6 +55,7 @@ def measure(id: str, target: str) -> Callable:
     def register(fn: Callable[[Bench], tuple[float, str]]) -> Callable[[Bench], tuple[float, str]]:
         MEASURES.append(Measure(id, target, fn))
         return fn
+
     return register
 
 
@@ -66,8 +67,9 @@ class Bench:
         self.repeats = repeats if repeats is not None else (3 if quick else 5)
         scenario = TASKS[TASK]
         if quick:
-            scenario = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim,
-                                                                             time_limit_s=QUICK_TIME_LIMIT_S))
+            scenario = dataclasses.replace(
+                scenario, sim=dataclasses.replace(scenario.sim, time_limit_s=QUICK_TIME_LIMIT_S)
+            )
         self.scenario = scenario
         self.law = LAWS[LAW]
 
@@ -96,10 +98,12 @@ class Bench:
     @cached_property
     def core(self) -> dict[str, tuple[float, object]]:
         """The episode, the raw mj_step loop and the plain-Python baseline, timed side by side (best of repeats)."""
-        return side_by_side(self.repeats,
-                            episode=lambda: run_episode(self.env),
-                            raw=self._raw_loop,
-                            baseline=lambda: baseline.fly(self.scenario, self.law.Params()))
+        return side_by_side(
+            self.repeats,
+            episode=lambda: run_episode(self.env),
+            raw=self._raw_loop,
+            baseline=lambda: baseline.fly(self.scenario, self.law.Params()),
+        )
 
 
 @measure("P1", ">=0.5")
@@ -113,7 +117,8 @@ def physics_throughput(b: Bench) -> tuple[float, str]:
         f"run_episode({TASK}, {LAW}) steps physics at {episode_rate / 1e3:.1f} k steps/s ({steps} steps in "
         f"{wall:.3f} s, {per_control_step_us:.1f} us per control step of {b.scenario.substeps} physics steps); "
         f"a raw mj_step loop on the same model: {raw_rate / 1e3:.0f} k steps/s ({raw_wall / raw_steps * 1e6:.2f} us "
-        f"per step)")
+        f"per step)"
+    )
 
 
 @measure("P2", "<=2.0")
@@ -125,10 +130,12 @@ def versus_plain_python(b: Bench) -> tuple[float, str]:
     gap = float(np.max(np.hypot(*(path[:n, 1:3] - record.xy[:n]).T)))
     return wall / base_wall, (
         f"episode {wall:.3f} s ({len(record.time)} control steps, {record.outcome}) vs plain numpy Euler loop "
-        f"{base_wall:.3f} s ({len(path)} control steps, bench/baseline.py); max track gap {gap * 1e3:.1f} mm")
+        f"{base_wall:.3f} s ({len(path)} control steps, bench/baseline.py); max track gap {gap * 1e3:.1f} mm"
+    )
 
 
-# ---------------------------------------------------------------------------------------------------- batched, recording
+# ---------------------------------------------------------------------------------------------------- batched,
+# recording
 
 # P3: episodes per run_batch call (all the same scenario and law, as a campaign's repeated runs would be).
 BATCH_EPISODES, QUICK_BATCH_EPISODES = 64, 32
@@ -145,12 +152,16 @@ def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
     def batched() -> bool:
         """The batched run, checked against run_episode's record; the records are not kept (memory)."""
         records = run_batch(scenarios, policy, nthread=1)
-        return all(r.outcome == single.outcome and r.error == single.error
-                   and all(np.array_equal(getattr(r, a), getattr(single, a), equal_nan=True) for a in arrays)
-                   for r in records)
+        return all(
+            r.outcome == single.outcome
+            and r.error == single.error
+            and all(np.array_equal(getattr(r, a), getattr(single, a), equal_nan=True) for a in arrays)
+            for r in records
+        )
 
-    timed = side_by_side(min(b.repeats, BATCH_REPEATS), batched=batched,
-                         baseline=lambda: baseline.fly(b.scenario, b.law.Params()))
+    timed = side_by_side(
+        min(b.repeats, BATCH_REPEATS), batched=batched, baseline=lambda: baseline.fly(b.scenario, b.law.Params())
+    )
     (wall, identical), (base_wall, path) = timed["batched"], timed["baseline"]
     per_episode = wall / n
     steps = len(single.time) - 1
@@ -165,7 +176,8 @@ def batched_versus_plain_python(b: Bench) -> tuple[float, str]:
         f"run_batch of {n} x {TASK}/{LAW} on 1 thread: {wall:.2f} s = {per_episode:.3f} s per episode, "
         f"{per_episode / steps * 1e6:.1f} us per episode-control-step (of which {b.scenario.substeps} raw mj_steps "
         f"cost {physics_us:.1f} us: the floor is {physics_us / (base_wall / len(path) * 1e6):.2f}) vs plain numpy loop "
-        f"{base_wall:.3f} s per episode{threads}; every record bit-identical to run_episode: {identical}")
+        f"{base_wall:.3f} s per episode{threads}; every record bit-identical to run_episode: {identical}"
+    )
 
 
 @measure("P6", "<=0.1")
@@ -175,18 +187,22 @@ def recording_overhead(b: Bench) -> tuple[float, str]:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "bench.rrd"
         # Side by side with the episode itself, so that both see the same machine load.
-        timed = side_by_side(b.repeats, episode=lambda: run_episode(b.env),
-                             save=lambda: save_recording(record, path, controller=LAW, params=params))
+        timed = side_by_side(
+            b.repeats,
+            episode=lambda: run_episode(b.env),
+            save=lambda: save_recording(record, path, controller=LAW, params=params),
+        )
         size = path.stat().st_size
     (wall, _), (save_wall, _) = timed["episode"], timed["save"]
     return save_wall / wall, (
         f"save_recording of the {len(record.time)}-row episode record: {save_wall:.3f} s ({size / 1e6:.1f} MB .rrd) "
-        f"vs its run_episode {wall:.3f} s, timed side by side")
+        f"vs its run_episode {wall:.3f} s, timed side by side"
+    )
 
 
 # ---------------------------------------------------------------------------------------------------- rendered camera
 
-SENSOR_FRAMES = 200      # frames per timing of S1 (quick: 60)
+SENSOR_FRAMES = 200  # frames per timing of S1 (quick: 60)
 
 
 def _rendered(scenario):
@@ -215,14 +231,14 @@ class _RawCubemap:
 
 @measure("S1", "<=1.25")
 def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
-    from uav_mj.sensing.camera import Camera
     from uav_mj import world as world_module
+    from uav_mj.sensing.camera import Camera
 
     scenario = _rendered(b.scenario)
     # a frame every control step (20 Hz), so every call renders; panoramas every 2 s as in an episode (amortised)
     scenario = dataclasses.replace(scenario, sensor=dataclasses.replace(scenario.sensor, rate_hz=20.0))
     world = world_module.build(scenario)
-    camera = Camera([scenario], scenario.slots, scenario.sim.control_period_s, [world])   # one lane
+    camera = Camera([scenario], scenario.slots, scenario.sim.control_period_s, [world])  # one lane
     cube = camera._backends[0]
     raw = _RawCubemap(cube)
     frames = 60 if b.quick else SENSOR_FRAMES
@@ -258,7 +274,8 @@ def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
         f"+ mjr_readPixels of the whole {cube.width_px}x{cube.height_px} cubemap {per_raw * 1e3:.2f} ms "
         f"({frames} frames along the {TASK} track); the same draw with only the horizon row read back, undecoded: "
         f"{per_row * 1e3:.2f} ms (the sensor's decoding, extraction and panoramas cost "
-        f"{(per_sensor / per_row - 1) * 100:+.0f} % on top)")
+        f"{(per_sensor / per_row - 1) * 100:+.0f} % on top)"
+    )
 
 
 @measure("S2", "<=120")
@@ -272,4 +289,5 @@ def rendered_episode_wall_time(b: Bench) -> tuple[float, str]:
         f"wall time (s) of one rendered {TASK} episode with the camera's defaults ({c.resolution} px x {c.faces} "
         f"faces, {1 / c.period_s(scenario.sim.control_period_s):g} Hz, {c.effective_estimator}): "
         f"{record.time[-1]:.0f} s of sim time, {len(record.time)} control steps, {frames} frames "
-        f"({wall / frames * 1e3:.2f} ms per frame incl. the episode's share), {record.outcome}; one run")
+        f"({wall / frames * 1e3:.2f} ms per frame incl. the episode's share), {record.outcome}; one run"
+    )

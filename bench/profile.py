@@ -34,9 +34,14 @@ KERNEL_PARTS = [
     ("state record rows", [("kernel.py", "_write_state")]),
 ]
 SINGLE_PARTS = [
-    ("physics: mj_step x substeps (C)", [("~", "<built-in method mujoco._functions.mj_step>"),
-                                         ("~", "<built-in method mujoco._functions.mj_step1>"),
-                                         ("~", "<built-in method mujoco._functions.mj_step2>")]),
+    (
+        "physics: mj_step x substeps (C)",
+        [
+            ("~", "<built-in method mujoco._functions.mj_step>"),
+            ("~", "<built-in method mujoco._functions.mj_step1>"),
+            ("~", "<built-in method mujoco._functions.mj_step2>"),
+        ],
+    ),
     ("dm_control Physics.step wrapper + warning check", [("engine.py", "step")]),
     *KERNEL_PARTS,
 ]
@@ -53,8 +58,7 @@ NESTED = [("dm_control Physics.step wrapper + warning check", "physics: mj_step 
 
 
 def _cumulative(stats: pstats.Stats, where: str, name: str) -> float:
-    return max((v[3] for (path, _, fn), v in stats.stats.items() if path.endswith(where) and fn == name),
-               default=0.0)
+    return max((v[3] for (path, _, fn), v in stats.stats.items() if path.endswith(where) and fn == name), default=0.0)
 
 
 def _report(title: str, per_step_us: float, stats: pstats.Stats, parts, total_key) -> None:
@@ -85,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     from uav_mj.env import make_environment
 
     env = make_environment(scenario, b.law.policy(b.law.Params()))
-    record = run_episode(env)                                   # warm-up
+    record = run_episode(env)  # warm-up
     steps = len(record.time) - 1
     start = time.perf_counter()
     run_episode(env)
@@ -101,8 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     batch_us = (time.perf_counter() - start) / (n * steps) * 1e6
     profile = cProfile.Profile()
     profile.runcall(run_batch, scenarios, policy)
-    _report(f"batched path, run_batch of {n}{label} (per episode)", batch_us, pstats.Stats(profile), BATCH_PARTS,
-            BATCH_TOTAL)
+    _report(
+        f"batched path, run_batch of {n}{label} (per episode)",
+        batch_us,
+        pstats.Stats(profile),
+        BATCH_PARTS,
+        BATCH_TOTAL,
+    )
     return 0
 
 

@@ -34,8 +34,10 @@ def _actions(n: int, steps: int) -> np.ndarray:
 
 def _rates(env_id: str, steps: int, repeats: int) -> tuple[float, float, bool]:
     actions = _actions(LANES, WARMUP + steps)
-    envs = {mode: gymnasium.make_vec(env_id, num_envs=LANES, vectorization_mode=mode)
-            for mode in ("vector_entry_point", "sync")}
+    envs = {
+        mode: gymnasium.make_vec(env_id, num_envs=LANES, vectorization_mode=mode)
+        for mode in ("vector_entry_point", "sync")
+    }
     last = {}
 
     def run(mode: str):
@@ -48,10 +50,11 @@ def _rates(env_id: str, steps: int, repeats: int) -> tuple[float, float, bool]:
             for a in actions[WARMUP:]:
                 obs = env.step(a)[0]
             last[mode] = obs
+
         return timed
 
     timings = {}
-    for _ in range(repeats):   # every round re-resets both (the timed window starts at the same state)
+    for _ in range(repeats):  # every round re-resets both (the timed window starts at the same state)
         best = side_by_side(1, vector=run("vector_entry_point"), sync=run("sync"))
         for k, (t, _) in best.items():
             timings[k] = min(timings.get(k, np.inf), t)
@@ -70,7 +73,8 @@ def vector_env_speedup(b: Bench) -> tuple[float, str]:
         f"TwoObstacles-v0, {LANES} lanes x {steps} steps: vector env (one mujoco.batch lockstep, 1 thread) "
         f"{vector:,.0f} env-steps/s vs SyncVectorEnv of {LANES} single envs {sync:,.0f} env-steps/s; "
         f"TwoObstaclesShort-v0 (20 physics steps per step): {short_vector:,.0f} vs {short_sync:,.0f} = "
-        f"{short_vector / short_sync:.1f}x; same observations: {same and short_same}; best of {repeats}")
+        f"{short_vector / short_sync:.1f}x; same observations: {same and short_same}; best of {repeats}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 WARMUP = 50
-CHUNK = 25   # episodes per run_configs call, as a campaign worker receives them
+CHUNK = 25  # episodes per run_configs call, as a campaign worker receives them
 
 
 def rss_mb() -> float:
@@ -36,25 +36,48 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
     kind = sorted(GENERATORS)[i % len(GENERATORS)]
     course = {"speed": float(rng.uniform(3.0, 6.0))}
     if kind == "paper_jitter":
-        values = {**course, "base": str(rng.choice(["single_obstacle", "two_obstacles", "size_error"])),
-                  "position_jitter_m": float(rng.uniform(0, 30))}
-    elif kind in ("boolean_field", "moving_field"):   # no length_m: a field length or a flight time instead
-        values = {**course, "density_per_km2": float(rng.uniform(0, 300)),
-                  **({"field_m": float(rng.uniform(100.0, 150.0))} if kind == "boolean_field" else
-                     {"window_s": float(rng.uniform(20.0, 40.0)), "mover_speed_mps": float(rng.uniform(0.5, 2.0))})}
+        values = {
+            **course,
+            "base": str(rng.choice(["single_obstacle", "two_obstacles", "size_error"])),
+            "position_jitter_m": float(rng.uniform(0, 30)),
+        }
+    elif kind in ("boolean_field", "moving_field"):  # no length_m: a field length or a flight time instead
+        values = {
+            **course,
+            "density_per_km2": float(rng.uniform(0, 300)),
+            **(
+                {"field_m": float(rng.uniform(100.0, 150.0))}
+                if kind == "boolean_field"
+                else {"window_s": float(rng.uniform(20.0, 40.0)), "mover_speed_mps": float(rng.uniform(0.5, 2.0))}
+            ),
+        }
     else:
         course["length_m"] = float(rng.uniform(100.0, 150.0))
-        values = {"random_field": {"density_per_km2": float(rng.uniform(0, 300)), "half_width_m": 80.0, "radius_max_m": 15.0,
-                                   "clear_radius_m": 20.0},
-                  "head_on": {"offset_max_m": float(rng.uniform(0, 5))},
-                  "gap": {"gap_m": float(rng.uniform(10, 80))},
-                  "goal_behind": {"standoff_m": float(rng.uniform(10, 40))},
-                  "moving_cylinders": {"count": float(rng.integers(1, 4)), "clear_radius_m": 20.0}}[kind]
+        values = {
+            "random_field": {
+                "density_per_km2": float(rng.uniform(0, 300)),
+                "half_width_m": 80.0,
+                "radius_max_m": 15.0,
+                "clear_radius_m": 20.0,
+            },
+            "head_on": {"offset_max_m": float(rng.uniform(0, 5))},
+            "gap": {"gap_m": float(rng.uniform(10, 80))},
+            "goal_behind": {"standoff_m": float(rng.uniform(10, 40))},
+            "moving_cylinders": {"count": float(rng.integers(1, 4)), "clear_radius_m": 20.0},
+        }[kind]
         values = {**course, **values}
     law = sorted(LAWS)[int(rng.integers(len(LAWS)))]
-    config = {"generator": kind, "kind": kind, "gen": as_dict(make_params(kind, values)), "swept": [],
-              "level": "nominal", "overrides": {}, "seed": int(rng.integers(2**31)), "law": law,
-              "law_params": as_dict(LAWS[law].Params())}
+    config = {
+        "generator": kind,
+        "kind": kind,
+        "gen": as_dict(make_params(kind, values)),
+        "swept": [],
+        "level": "nominal",
+        "overrides": {},
+        "seed": int(rng.integers(2**31)),
+        "law": law,
+        "law_params": as_dict(LAWS[law].Params()),
+    }
     config["id"] = episode_id(config)
     return config
 
@@ -69,11 +92,11 @@ def soak_episodes(n: int, seed: int = 0, engine: str | None = None) -> tuple[flo
     configs = []
     for i in range(n):
         config = random_config(rng, i)
-        if config["kind"] == "paper_jitter":   # the paper's 1000 m course: too slow at these speeds to repeat
+        if config["kind"] == "paper_jitter":  # the paper's 1000 m course: too slow at these speeds to repeat
             config["gen"]["speed"] = 20.0
         configs.append(config)
     for first in range(0, n, CHUNK):
-        for result in run_configs(configs[first:first + CHUNK], engine=engine or DEFAULT_ENGINE):
+        for result in run_configs(configs[first : first + CHUNK], engine=engine or DEFAULT_ENGINE):
             outcome = result["metrics"]["outcome"]
             outcomes[outcome] = outcomes.get(outcome, 0) + 1
         if base is None and first + CHUNK >= min(WARMUP, n):
@@ -90,11 +113,18 @@ def soak_hypothesis(n: int) -> tuple[int, int]:
     from uav_mj.errors import UavMjError
     from uav_mj.world import build
 
-    settings.register_profile("soak", max_examples=n, deadline=None, derandomize=True,
-                              suppress_health_check=list(HealthCheck))
+    settings.register_profile(
+        "soak", max_examples=n, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck)
+    )
     counts = {"built": 0, "rejected": 0}
-    number = st.one_of(st.floats(-1e3, 1e4, allow_nan=False), st.floats(allow_nan=True, allow_infinity=True),
-                       st.integers(-10, 10**4), st.none(), st.booleans(), st.text(max_size=3))
+    number = st.one_of(
+        st.floats(-1e3, 1e4, allow_nan=False),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.integers(-10, 10**4),
+        st.none(),
+        st.booleans(),
+        st.text(max_size=3),
+    )
 
     @st.composite
     def case(draw):
@@ -130,18 +160,24 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.soak", description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--scenarios", type=int, default=1000)
-    parser.add_argument("--engine", choices=("batch", "episode"), default=None,
-                        help="campaign engine (default: the campaign's, batch)")
+    parser.add_argument(
+        "--engine", choices=("batch", "episode"), default=None, help="campaign engine (default: the campaign's, batch)"
+    )
     args = parser.parse_args(argv)
     growth, outcomes, wall = soak_episodes(args.episodes, engine=args.engine)
     print(f"S1 {100 * growth:.2f} <=10")
-    print(f"# resident memory growth (%) over {args.episodes} random episodes in one process after a "
-          f"{WARMUP}-episode warm-up ({rss_mb():.0f} MB at the end); {wall:.0f} s; outcomes {outcomes}", flush=True)
+    print(
+        f"# resident memory growth (%) over {args.episodes} random episodes in one process after a "
+        f"{WARMUP}-episode warm-up ({rss_mb():.0f} MB at the end); {wall:.0f} s; outcomes {outcomes}",
+        flush=True,
+    )
     start = time.perf_counter()
     built, rejected = soak_hypothesis(args.scenarios)
     print(f"S2 {built + rejected} >={args.scenarios}")
-    print(f"# hypothesis examples that raised nothing but UavMjError: {built} scenarios built into MuJoCo worlds, "
-          f"{rejected} rejected by validation; {time.perf_counter() - start:.0f} s")
+    print(
+        f"# hypothesis examples that raised nothing but UavMjError: {built} scenarios built into MuJoCo worlds, "
+        f"{rejected} rejected by validation; {time.perf_counter() - start:.0f} s"
+    )
     return 0
 
 

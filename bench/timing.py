@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import gc
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 
 def side_by_side(repeats: int, **fns: Callable[[], Any]) -> dict[str, tuple[float, Any]]:

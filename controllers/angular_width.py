@@ -10,15 +10,15 @@ obstacles, as the paper does ("conservatively set using the radius of the smalle
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Sequence
 
 import numpy as np
 
 from controllers.potential import SteeringParams, clip_distance, clip_width, steering_terms
-from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 
 NAME = "angular_width"
 C5_VARIANTS = ("asin", "arctan")
@@ -28,10 +28,10 @@ _CAP = np.pi / 2 - 1e-6
 
 @dataclass(frozen=True)
 class Params(SteeringParams):
-    c5_variant: str = param("asin", "", "c5 from 2 asin (geometry, default) or 2 arctan (as printed in eq. 8)",
-                             choices=C5_VARIANTS)
-    min_radius: float | None = param(None, "m", "r_min in c5 (default: smallest assumed obstacle radius)",
-                                     kind="float")
+    c5_variant: str = param(
+        "asin", "", "c5 from 2 asin (geometry, default) or 2 arctan (as printed in eq. 8)", choices=C5_VARIANTS
+    )
+    min_radius: float | None = param(None, "m", "r_min in c5 (default: smallest assumed obstacle radius)", kind="float")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -50,7 +50,7 @@ def c5(p: Params, obs: Observation) -> np.ndarray:
     assumed = clip_distance(obs.obstacle_assumed_radius)
     radii = np.where(assumed > 0, assumed, np.inf)
     r_min = np.min(radii, axis=-1) if p.min_radius is None else np.asarray(p.min_radius, dtype=float)
-    r_min = np.where(np.isfinite(r_min), r_min, 0.0)   # no obstacle at all: c5 = pi/2 is never used
+    r_min = np.where(np.isfinite(r_min), r_min, 0.0)  # no obstacle at all: c5 = pi/2 is never used
     ratio = r_min / np.maximum(r_min + clip_distance(obs.uav_radius), 1e-12)
     half = np.arcsin(ratio) if p.c5_variant == "asin" else np.arctan(ratio)
     return np.pi / 2 - 2.0 * half

@@ -21,8 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.heading import (ConeParams, PI, compress, cones, nearest_free, relative_bearings, slot_back, steer,
-                                 tie_side)
+from controllers.heading import (
+    PI,
+    ConeParams,
+    compress,
+    cones,
+    nearest_free,
+    relative_bearings,
+    slot_back,
+    steer,
+    tie_side,
+)
 from uav_mj.geometry import wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 
@@ -38,8 +47,8 @@ def choose(p: Params, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndar
     """(psi* - psi_g in rad, the slot whose cone edge it is (-1: the goal is free), whether psi* is free)."""
     half, active, _ = cones(p, obs)
     order, active, (off, half) = compress(active, relative_bearings(obs, obs.goal_bearing), half)
-    left, left_slot = nearest_free(off - half, off + half, active)          # cone centres seen from the goal
-    right, right_slot = nearest_free(-(off + half), -(off - half), active)   # the mirror image: the right side
+    left, left_slot = nearest_free(off - half, off + half, active)  # cone centres seen from the goal
+    right, right_slot = nearest_free(-(off + half), -(off - half), active)  # the mirror image: the right side
     side = np.where(left < right, 1.0, np.where(right < left, -1.0, tie_side(obs)))
     x = np.where(side > 0, left, -right)
     slot = np.where(side > 0, left_slot, right_slot)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.potential import SteeringParams, clip_distance, clip_width, steering_terms
-from uav_mj.params import param
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 
 NAME = "distance"
 

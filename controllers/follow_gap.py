@@ -26,9 +26,9 @@ import numpy as np
 
 from controllers.heading import ConeParams, compress, cones, relative_bearings, slot_back, steer, tie_side
 from controllers.potential import clip_distance, goal_offset
-from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 
 NAME = "follow_gap"
 
@@ -55,8 +55,10 @@ def gaps(lo: np.ndarray, hi: np.ndarray, active: np.ndarray, edge: float) -> tup
     a, b = np.take_along_axis(a, order, axis=-1), np.take_along_axis(b, order, axis=-1)
     reach = np.maximum.accumulate(b, axis=-1)
     first = np.full(a.shape[:-1] + (1,), -edge)
-    start = np.concatenate([np.maximum(np.concatenate([first, reach[..., :-1]], axis=-1), -edge),
-                            np.maximum(reach[..., -1:], -edge)], axis=-1)
+    start = np.concatenate(
+        [np.maximum(np.concatenate([first, reach[..., :-1]], axis=-1), -edge), np.maximum(reach[..., -1:], -edge)],
+        axis=-1,
+    )
     end = np.concatenate([a, np.full(a.shape[:-1] + (1,), edge)], axis=-1)
     return start, end
 
@@ -71,7 +73,7 @@ def choose(p: Params, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
     start, end = gaps((off - half).clip(-edge, edge), (off + half).clip(-edge, edge), active, edge)
     width = np.maximum(end - start, 0.0)
     centre = 0.5 * (start + end)
-    goal = -goal_offset(obs)                                 # phi_goal: the goal's bearing seen from the heading
+    goal = -goal_offset(obs)  # phi_goal: the goal's bearing seen from the heading
     widest = width == width.max(axis=-1, keepdims=True)
     distance = np.where(widest, np.abs(centre - np.asarray(goal)[..., None]), np.inf)
     nearest = widest & (distance == distance.min(axis=-1, keepdims=True))

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.potential import GoalParams, clip_distance, clip_rate, clip_width, damping, goal_gain, goal_offset
-from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.geometry import wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 
 PI, TAU = math.pi, math.tau
 
@@ -35,8 +35,11 @@ PI, TAU = math.pi, math.tau
 class HeadingParams(GoalParams):
     """The paper's damping and heading term, stiffer: a chosen heading must be reached before the obstacle is."""
 
-    k_g: float = param(5.0, "1/s^2", "strength of the heading term (the paper's goal term: 2; 5 reaches psi* in "
-                                      "~3 s, still overdamped)")
+    k_g: float = param(
+        5.0,
+        "1/s^2",
+        "strength of the heading term (the paper's goal term: 2; 5 reaches psi* in ~3 s, still overdamped)",
+    )
 
 
 @dataclass(frozen=True)
@@ -94,7 +97,7 @@ def nearest_free(lo: np.ndarray, hi: np.ndarray, active: np.ndarray) -> tuple[np
     s = lo.shape[-1]
     lo2, hi2 = np.concatenate([lo, lo + TAU], axis=-1), np.concatenate([hi, hi + TAU], axis=-1)
     on = np.concatenate([active, active], axis=-1)
-    candidate = np.concatenate([np.zeros(lo.shape[:-1] + (1,)), hi2], axis=-1)               # (..., 2S + 1)
+    candidate = np.concatenate([np.zeros(lo.shape[:-1] + (1,)), hi2], axis=-1)  # (..., 2S + 1)
     usable = np.concatenate([np.ones(lo.shape[:-1] + (1,), dtype=bool), on & (hi2 >= 0.0) & (hi2 <= PI)], axis=-1)
     c = candidate[..., :, None]
     blocked = (on[..., None, :] & (lo2[..., None, :] < c) & (c < hi2[..., None, :])).any(axis=-1)
@@ -122,8 +125,10 @@ def compress(active: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, np.nd
     cut slot back. It spares the batch its padding: a lane of 2 obstacles among lanes of 40."""
     k = max(1, int(np.max(np.sum(active, axis=-1))))
     order = np.argsort(~active, axis=-1, kind="stable")[..., :k]
-    taken = [np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - order.ndim)), axis=order.ndim - 1)
-             for a in arrays]
+    taken = [
+        np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - order.ndim)), axis=order.ndim - 1)
+        for a in arrays
+    ]
     return order, np.take_along_axis(active, order, axis=-1), taken
 
 
@@ -147,5 +152,8 @@ def steer(p: GoalParams, obs: Observation, offset: np.ndarray, slot: np.ndarray)
     offset = np.where((np.asarray(slot) >= 0) & (np.abs(offset) == PI), -PI * tie_side(obs), offset)
     correction = -gain * (offset - eg)
     slots = np.shape(obs.obstacle_width)[-1]
-    return SteeringTerms(damping=damping(p, obs), goal=-gain * eg + np.where(np.asarray(slot) < 0, correction, 0.0),
-                         obstacles=np.where(one_hot(slot, slots), np.asarray(correction)[..., None], 0.0))
+    return SteeringTerms(
+        damping=damping(p, obs),
+        goal=-gain * eg + np.where(np.asarray(slot) < 0, correction, 0.0),
+        obstacles=np.where(one_hot(slot, slots), np.asarray(correction)[..., None], 0.0),
+    )

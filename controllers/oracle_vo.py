@@ -27,10 +27,10 @@ import numpy as np
 
 from controllers.heading import HeadingParams, compress, slot_back, steer, tie_side
 from controllers.potential import clip_distance
-from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.geometry import relative_segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 from uav_mj.truth import Truth
 
 NAME = "oracle_vo"
@@ -62,19 +62,19 @@ def clearances(p: Params, obs: Observation, truth: Truth) -> tuple[np.ndarray, n
 
     Only reachable obstacles can make a candidate unsafe (no path moves the vehicle and an obstacle apart faster
     than (V + |v_j|)), so the others are left out: the choice is the same, at a fraction of the cost."""
-    keep = truth.radius + clip_distance(obs.uav_radius)[..., None] + p.margin_m          # (..., S)
+    keep = truth.radius + clip_distance(obs.uav_radius)[..., None] + p.margin_m  # (..., S)
     speed = np.hypot(truth.velocity[..., 0], truth.velocity[..., 1])[..., None]
     mover = np.hypot(truth.obstacle_velocity[..., 0], truth.obstacle_velocity[..., 1])
     reachable = (truth.radius > 0.0) & (truth.distance - keep <= (speed + mover) * p.horizon_s)
     order, reachable, (relative, velocity, keep) = compress(reachable, truth.relative, truth.obstacle_velocity, keep)
     k = int(p.headings)
     offsets = np.arange(-k, k + 1) * (math.pi / k)
-    psi = np.asarray(wrap_angle(obs.heading))[..., None]                          # (..., 1)
-    heading = np.asarray(wrap_angle(obs.goal_bearing))[..., None] + offsets       # (..., C) candidates
+    psi = np.asarray(wrap_angle(obs.heading))[..., None]  # (..., 1)
+    heading = np.asarray(wrap_angle(obs.goal_bearing))[..., None] + offsets  # (..., C) candidates
     turn = wrap_angle(heading - psi)
     rate = np.minimum(p.turn_rate, truth.turn_rate_limit)[..., None]
-    t1 = np.minimum(np.abs(turn) / rate, p.horizon_s)                              # time on the arc
-    swept = np.copysign(rate * t1, turn)                                           # heading change on the arc
+    t1 = np.minimum(np.abs(turn) / rate, p.horizon_s)  # time on the arc
+    swept = np.copysign(rate * t1, turn)  # heading change on the arc
     radius = speed / rate
     chord = 2.0 * radius * np.sin(np.abs(swept) / 2.0)
     mid = psi + swept / 2.0
@@ -94,7 +94,7 @@ def clearances(p: Params, obs: Observation, truth: Truth) -> tuple[np.ndarray, n
 def choose(p: Params, obs: Observation, truth: Truth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(psi_c - psi_g in rad, the slot blocking the goal heading most (-1: the goal heading is safe), safe?)."""
     offsets, clear, order = clearances(p, obs, truth)
-    worst = clear.min(axis=-1)                                                     # (..., C)
+    worst = clear.min(axis=-1)  # (..., C)
     safe = worst >= 0.0
     any_safe = safe.any(axis=-1, keepdims=True)
     # Among the safe ones (or, none safe, the clearest), the nearest the goal, then the tie side.
@@ -105,7 +105,7 @@ def choose(p: Params, obs: Observation, truth: Truth) -> tuple[np.ndarray, np.nd
     side = np.asarray(tie_side(obs))[..., None]
     pick = np.argmax(np.where(best, side * offsets, -np.inf), axis=-1)
     x = offsets[pick]
-    goal_column = clear[..., len(offsets) // 2, :]                                 # k = 0: the goal bearing
+    goal_column = clear[..., len(offsets) // 2, :]  # k = 0: the goal bearing
     slot = slot_back(order, np.where(x == 0.0, -1, np.argmin(goal_column, axis=-1)))
     return x, slot, np.take_along_axis(safe, pick[..., None], axis=-1)[..., 0]
 

@@ -8,12 +8,21 @@ in `LAWS`. A module that sets `PRIVILEGED = True` gets the true geometry too, `t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
-from controllers import (angular_width, collision_cone, distance, expansion_rate, follow_gap, oracle_vo, straight,
-                         tau_saccade)
+from controllers import (
+    angular_width,
+    collision_cone,
+    distance,
+    expansion_rate,
+    follow_gap,
+    oracle_vo,
+    straight,
+    tau_saccade,
+)
 from uav_mj.errors import unknown_choice
 from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.params import as_dict, describe, from_assignments
@@ -52,8 +61,10 @@ class Law:
         """The law bound to its parameters, in the form `make_environment(scenario, policy)` takes (a privileged
         law's policy takes `(obs, truth)` and says so with `policy.privileged`)."""
         if self.privileged:
+
             def privileged(obs: Observation, truth: Truth, _terms=self.terms) -> SteeringTerms:
                 return _terms(params, obs, truth)
+
             privileged.privileged = True
             return privileged
         return lambda obs: self.terms(params, obs)
@@ -61,14 +72,22 @@ class Law:
 
 def _law(module: ModuleType) -> Law:
     summary = (module.__doc__ or "").strip().splitlines()[0]
-    return Law(module.NAME, module.Params, module.terms, summary, bool(getattr(module, "PRIVILEGED", False)),
-               getattr(module, "resolve", None))
+    return Law(
+        module.NAME,
+        module.Params,
+        module.terms,
+        summary,
+        bool(getattr(module, "PRIVILEGED", False)),
+        getattr(module, "resolve", None),
+    )
 
 
 # The paper's three laws (the paper table and figures compare these), then the baselines of issue 14.
 PAPER_LAWS = (expansion_rate.NAME, angular_width.NAME, distance.NAME)
-LAWS: dict[str, Law] = {m.NAME: _law(m) for m in (expansion_rate, angular_width, distance, straight, tau_saccade,
-                                                   collision_cone, follow_gap, oracle_vo)}
+LAWS: dict[str, Law] = {
+    m.NAME: _law(m)
+    for m in (expansion_rate, angular_width, distance, straight, tau_saccade, collision_cone, follow_gap, oracle_vo)
+}
 DEFAULT_LAW = expansion_rate.NAME
 
 

@@ -25,5 +25,8 @@ class Params(GoalParams):
 
 
 def terms(p: Params, obs: Observation) -> SteeringTerms:
-    return SteeringTerms(damping=damping(p, obs), goal=-goal_gain(p, obs) * goal_offset(obs),
-                         obstacles=np.zeros(np.shape(obs.obstacle_width)))
+    return SteeringTerms(
+        damping=damping(p, obs),
+        goal=-goal_gain(p, obs) * goal_offset(obs),
+        obstacles=np.zeros(np.shape(obs.obstacle_width)),
+    )

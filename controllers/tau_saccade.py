@@ -31,9 +31,9 @@ import numpy as np
 
 from controllers.heading import PI, covered, one_hot, relative_bearings, tie_side
 from controllers.potential import GoalParams, clip_rate, clip_width, damping, goal_gain, goal_offset
-from uav_mj.params import param
 from uav_mj.errors import ValidationError
 from uav_mj.observation import Observation, SteeringTerms
+from uav_mj.params import param
 
 NAME = "tau_saccade"
 
@@ -58,28 +58,34 @@ def time_to_contact(obs: Observation) -> np.ndarray:
     """tau = theta / theta_dot (s) per slot; inf where not visible or not expanding."""
     width, rate = clip_width(obs.obstacle_width), clip_rate(obs.obstacle_width_rate)
     approaching = obs.visible & (rate > 0.0)
-    with np.errstate(over="ignore"):      # a subnormal rate gives tau = inf, which is right
+    with np.errstate(over="ignore"):  # a subnormal rate gives tau = inf, which is right
         return np.where(approaching, width / np.where(approaching, rate, 1.0), np.inf)
 
 
 def saccade(p: Params, obs: Observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(saccading, the side s = +-1 of the turn, the slot of the obstacle it turns from)."""
     tau = time_to_contact(obs)
-    off = relative_bearings(obs, obs.heading)             # obstacle bearings seen from the heading, left > 0
+    off = relative_bearings(obs, obs.heading)  # obstacle bearings seen from the heading, left > 0
     width = clip_width(obs.obstacle_width)
     half = width / 2.0
     ahead = obs.visible & (np.abs(off) - half < math.radians(p.ahead_deg))
     threat = ahead & (tau < p.tau_c)
     left = covered(off - half, off + half, obs.visible, PI / 2)
-    right = covered(-(off + half), -(off - half), obs.visible, PI / 2)       # the mirror image: the right side
+    right = covered(-(off + half), -(off - half), obs.visible, PI / 2)  # the mirror image: the right side
     fresh = np.where(left < right, 1.0, np.where(right < left, -1.0, tie_side(obs)))
     rate = clip_rate(obs.turn_rate)
     # A saccade under way goes on: turning fast, an approaching obstacle still ahead, less than 90 deg off the goal.
-    going = ((ahead & (tau < np.inf)).any(axis=-1) & (np.abs(rate) >= 0.5 * p.saccade_rate)
-             & (np.abs(goal_offset(obs)) < PI / 2))
+    going = (
+        (ahead & (tau < np.inf)).any(axis=-1)
+        & (np.abs(rate) >= 0.5 * p.saccade_rate)
+        & (np.abs(goal_offset(obs)) < PI / 2)
+    )
     side = np.where(going, np.where(rate < 0, -1.0, 1.0), fresh)
-    slot = np.where(threat.any(axis=-1), np.argmin(np.where(threat, tau, np.inf), axis=-1),
-                    np.argmax(np.where(ahead, width, -1.0), axis=-1))
+    slot = np.where(
+        threat.any(axis=-1),
+        np.argmin(np.where(threat, tau, np.inf), axis=-1),
+        np.argmax(np.where(ahead, width, -1.0), axis=-1),
+    )
     return threat.any(axis=-1) | going, side, slot
 
 
@@ -87,6 +93,8 @@ def terms(p: Params, obs: Observation) -> SteeringTerms:
     on, side, slot = saccade(p, obs)
     turn = p.b * p.saccade_rate * side
     slots = np.shape(obs.obstacle_width)[-1]
-    return SteeringTerms(damping=damping(p, obs), goal=np.where(on, 0.0, -goal_gain(p, obs) * goal_offset(obs)),
-                         obstacles=np.where(one_hot(slot, slots) & np.asarray(on)[..., None],
-                                            np.asarray(turn)[..., None], 0.0))
+    return SteeringTerms(
+        damping=damping(p, obs),
+        goal=np.where(on, 0.0, -goal_gain(p, obs) * goal_offset(obs)),
+        obstacles=np.where(one_hot(slot, slots) & np.asarray(on)[..., None], np.asarray(turn)[..., None], 0.0),
+    )

@@ -37,15 +37,15 @@ import gymnasium
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:   # run from anywhere in a checkout
+if str(ROOT) not in sys.path:  # run from anywhere in a checkout
     sys.path.insert(0, str(ROOT))
 
 import tasks.gym_envs  # noqa: E402  (registers the ids)
 from controllers.registry import LAWS, PAPER_LAWS  # noqa: E402
 from tasks.campaign.episode import metrics_row  # noqa: E402
-from tasks.registry import LEARNING, get_task  # noqa: E402
 from tasks.campaign.results import _cell  # noqa: E402
 from tasks.campaign.summarize import render, summarize  # noqa: E402
+from tasks.registry import LEARNING, get_task  # noqa: E402
 from uav_mj.batch import run_batch  # noqa: E402
 from uav_mj.rl.env import UavEnv  # noqa: E402
 
@@ -54,12 +54,20 @@ EVAL_SEED0 = 10_000
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="examples/train_ppo.py", description=__doc__.splitlines()[0])
-    p.add_argument("--task", default="two_obstacles_short_disturbed", choices=sorted(LEARNING),
-                   help="a short task for learning (tasks/learning.py)")
+    p.add_argument(
+        "--task",
+        default="two_obstacles_short_disturbed",
+        choices=sorted(LEARNING),
+        help="a short task for learning (tasks/learning.py)",
+    )
     p.add_argument("--steps", type=int, default=300_000, help="training environment steps")
     p.add_argument("--envs", type=int, default=8, help="training environments (lanes)")
-    p.add_argument("--engine", choices=("vector", "single"), default="vector",
-                   help="vector: the batched vector environment; single: DummyVecEnv of single environments")
+    p.add_argument(
+        "--engine",
+        choices=("vector", "single"),
+        default="vector",
+        help="vector: the batched vector environment; single: DummyVecEnv of single environments",
+    )
     p.add_argument("--eval-seeds", type=int, default=32, help="evaluation episodes per policy")
     p.add_argument("--seed", type=int, default=0, help="seed of PPO and of the training environments")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -96,8 +104,10 @@ def lockstep_vec_env(env_id: str, n: int):
             infos: list[dict[str, Any]] = [{} for _ in range(n)]
             if done.any():
                 for i in np.flatnonzero(done):
-                    infos[i] = {"terminal_observation": obs[i].copy(),
-                                "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
+                    infos[i] = {
+                        "terminal_observation": obs[i].copy(),
+                        "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
+                    }
                 fresh, _ = self.env.reset(options={"reset_mask": done})
                 obs[done] = fresh[done]
             return obs, rewards.astype(np.float32), done, infos
@@ -135,13 +145,25 @@ def train(args: argparse.Namespace):
         lanes = make_vec_env(lambda: gymnasium.make(env_id, flatten=True), n_envs=args.envs, seed=args.seed)
     venv = VecNormalize(lanes, norm_obs=True, norm_reward=True, gamma=0.99)
     n_steps = max(16, min(256, args.steps // args.envs))
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=min(256, n_steps * args.envs), n_epochs=10,
-                learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
-                policy_kwargs=dict(net_arch=[64, 64], log_std_init=-1.0), seed=args.seed, verbose=0)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=n_steps,
+        batch_size=min(256, n_steps * args.envs),
+        n_epochs=10,
+        learning_rate=3e-4,
+        gamma=0.99,
+        gae_lambda=0.95,
+        clip_range=0.2,
+        ent_coef=0.0,
+        policy_kwargs=dict(net_arch=[64, 64], log_std_init=-1.0),
+        seed=args.seed,
+        verbose=0,
+    )
     start = time.perf_counter()
     model.learn(total_timesteps=args.steps)
     elapsed = time.perf_counter() - start
-    venv.training = False   # freeze the normaliser for evaluation
+    venv.training = False  # freeze the normaliser for evaluation
     return model, venv, elapsed
 
 
@@ -162,13 +184,23 @@ def ppo_records(model, venv, task: str, seeds: list[int]) -> list:
 
 def law_records(task: str, seeds: list[int]) -> dict[str, list]:
     scenario = get_task(task)
-    return {name: run_batch([replace(scenario, seed=k) for k in seeds], (law, law.Params()))
-            for name, law in ((n, LAWS[n]) for n in PAPER_LAWS)}   # the paper's three laws
+    return {
+        name: run_batch([replace(scenario, seed=k) for k in seeds], (law, law.Params()))
+        for name, law in ((n, LAWS[n]) for n in PAPER_LAWS)
+    }  # the paper's three laws
 
 
 def rows_of(policy: str, task: str, seeds: list[int], records: list) -> list[dict[str, str]]:
-    return [{"generator": task, "level": "as-is", "law": policy, "seed": str(k),
-             **{c: _cell(v) for c, v in metrics_row(r).items()}} for k, r in zip(seeds, records)]
+    return [
+        {
+            "generator": task,
+            "level": "as-is",
+            "law": policy,
+            "seed": str(k),
+            **{c: _cell(v) for c, v in metrics_row(r).items()},
+        }
+        for k, r in zip(seeds, records)
+    ]
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -186,14 +218,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         writer.writeheader()
         writer.writerows(rows)
     table = render(summarize(rows), markdown=True)
-    text = (f"# PPO against the steering laws on {args.task}\n\nPPO trained {args.steps} steps on {args.envs} "
-            f"{'lanes of the vector environment' if args.engine == 'vector' else 'single environments'} in "
-            f"{elapsed:.0f} s ({args.steps / elapsed:.0f} steps/s, {args.threads} torch thread(s)); "
-            f"evaluated with the laws on episode seeds {seeds[0]}..{seeds[-1]}.\n\n{table}\n")
+    text = (
+        f"# PPO against the steering laws on {args.task}\n\nPPO trained {args.steps} steps on {args.envs} "
+        f"{'lanes of the vector environment' if args.engine == 'vector' else 'single environments'} in "
+        f"{elapsed:.0f} s ({args.steps / elapsed:.0f} steps/s, {args.threads} torch thread(s)); "
+        f"evaluated with the laws on episode seeds {seeds[0]}..{seeds[-1]}.\n\n{table}\n"
+    )
     (args.out / "comparison.md").write_text(text, encoding="utf-8")
     print(text)
-    success = {law: float(np.mean([r["success"] == "true" for r in rows if r["law"] == law]))
-               for law in ("ppo", *PAPER_LAWS)}
+    success = {
+        law: float(np.mean([r["success"] == "true" for r in rows if r["law"] == law])) for law in ("ppo", *PAPER_LAWS)
+    }
     return {"out": args.out, "train_s": elapsed, "success": success, "rows": rows}
 
 

@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -32,15 +33,15 @@ from uav_mj.stats import Interval, paired_t, wilson
 
 # Sizes: the tests' (small, seconds) and the report's defaults (larger: tighter intervals).
 REPORT_EPISODES = {"poisson": 2000, "kinetic": 2000, "last_moment": 300, "optical": 24}
-CHUNK = 64                                   # episodes per batch (the batched engine's lanes)
+CHUNK = 64  # episodes per batch (the batched engine's lanes)
 
 
 @dataclass(frozen=True)
 class Point:
     x: float
-    observed: Interval          # Monte Carlo estimate and its 95 % interval
-    expected: float             # the closed form
-    n: int                      # episodes (or seeds) behind the estimate
+    observed: Interval  # Monte Carlo estimate and its 95 % interval
+    expected: float  # the closed form
+    n: int  # episodes (or seeds) behind the estimate
 
     @property
     def covered(self) -> bool:
@@ -54,9 +55,9 @@ class Check:
     xlabel: str
     ylabel: str
     points: tuple[Point, ...]
-    curve: tuple[np.ndarray, np.ndarray]     # the formula, densely
-    note: str                                # parameters and what the interval is
-    series: str = ""                         # the points' group (the optical check: one estimator per series)
+    curve: tuple[np.ndarray, np.ndarray]  # the formula, densely
+    note: str  # parameters and what the interval is
+    series: str = ""  # the points' group (the optical check: one estimator per series)
 
 
 def fly(scenarios: Sequence[Scenario], policy: Any, desc: str, progress: bool) -> list:
@@ -71,8 +72,8 @@ def fly(scenarios: Sequence[Scenario], policy: Any, desc: str, progress: bool) -
     records = []
     try:
         for i in range(0, len(scenarios), CHUNK):
-            part = scenarios[i: i + CHUNK]
-            records += run_batch(part, policy if not isinstance(policy, list) else policy[i: i + CHUNK])
+            part = scenarios[i : i + CHUNK]
+            records += run_batch(part, policy if not isinstance(policy, list) else policy[i : i + CHUNK])
             if bar is not None:
                 bar.update(len(part))
     finally:
@@ -93,55 +94,82 @@ def _survival(events: np.ndarray, grid: np.ndarray, expected: Callable[[np.ndarr
 
 # ------------------------------------------------------------------------------------------------- Boolean model
 
-POISSON = {"field_m": 150.0, "speed": 10.0, "density_per_km2": 250.0, "radius_min_m": 2.0, "radius_max_m": 8.0,
-           "half_width_m": 13.0}
+POISSON = {
+    "field_m": 150.0,
+    "speed": 10.0,
+    "density_per_km2": 250.0,
+    "radius_min_m": 2.0,
+    "radius_max_m": 8.0,
+    "half_width_m": 13.0,
+}
 
 
 def poisson_check(n: int, seed_start: int = 0, progress: bool = False, **params: float) -> Check:
     p = make_params("boolean_field", {**POISSON, **params})
     lam, a = p.density_per_km2 * 1e-6, 0.5 * (p.radius_min_m + p.radius_max_m) + Uav().radius
-    records = fly([generate("boolean_field", p, seed_start + i) for i in range(n)], _straight(),
-                  "check: Poisson field", progress)
-    for r in records:   # the straight law started on the goal bearing flies the x axis exactly: the formula's line
+    records = fly(
+        [generate("boolean_field", p, seed_start + i) for i in range(n)], _straight(), "check: Poisson field", progress
+    )
+    for r in records:  # the straight law started on the goal bearing flies the x axis exactly: the formula's line
         assert np.all(r.xy[:, 1] == 0.0), "the straight flight left the line"
     # Distance flown to first contact (the step's end: within V dt of it); untouched: beyond the field.
     contact = np.array([r.xy[-1, 0] if r.outcome == "collision" else np.inf for r in records])
     grid = np.linspace(0.2, 1.0, 5) * p.field_m
     xs = np.linspace(0.0, p.field_m, 200)
-    return Check("poisson", "Straight flight through a Poisson field", "distance flown L (m)",
-                 "P(no collision over L)",
-                 tuple(_survival(contact, grid, lambda x: no_contact_probability(lam, a, x))),
-                 (xs, no_contact_probability(lam, a, xs)),
-                 f"Boolean field, lambda = {p.density_per_km2:g}/km^2, radii U({p.radius_min_m:g}, "
-                 f"{p.radius_max_m:g}) m + UAV {Uav().radius:g} m (A = {a:g} m), {n} maps; curve exp(-2 lambda A L); "
-                 "95 % Wilson intervals")
+    return Check(
+        "poisson",
+        "Straight flight through a Poisson field",
+        "distance flown L (m)",
+        "P(no collision over L)",
+        tuple(_survival(contact, grid, lambda x: no_contact_probability(lam, a, x))),
+        (xs, no_contact_probability(lam, a, xs)),
+        f"Boolean field, lambda = {p.density_per_km2:g}/km^2, radii U({p.radius_min_m:g}, "
+        f"{p.radius_max_m:g}) m + UAV {Uav().radius:g} m (A = {a:g} m), {n} maps; curve exp(-2 lambda A L); "
+        "95 % Wilson intervals",
+    )
 
 
 # ------------------------------------------------------------------------------------------------- kinetic rate
 
-KINETIC = {"window_s": 15.0, "speed": 10.0, "density_per_km2": 150.0, "radius_min_m": 2.0, "radius_max_m": 8.0,
-           "mover_speed_mps": 5.0}
+KINETIC = {
+    "window_s": 15.0,
+    "speed": 10.0,
+    "density_per_km2": 150.0,
+    "radius_min_m": 2.0,
+    "radius_max_m": 8.0,
+    "mover_speed_mps": 5.0,
+}
 
 
 def kinetic_check(n: int, seed_start: int = 0, progress: bool = False, **params: float) -> Check:
     p = make_params("moving_field", {**KINETIC, **params})
     lam, a = p.density_per_km2 * 1e-6, 0.5 * (p.radius_min_m + p.radius_max_m) + Uav().radius
     rate = kinetic_rate(lam, a, p.speed, p.mover_speed_mps)
-    records = fly([generate("moving_field", p, seed_start + i) for i in range(n)], _straight(),
-                  "check: moving cylinders", progress)
+    records = fly(
+        [generate("moving_field", p, seed_start + i) for i in range(n)],
+        _straight(),
+        "check: moving cylinders",
+        progress,
+    )
     contact = np.array([r.time[-1] if r.outcome == "collision" else np.inf for r in records])
     grid = np.linspace(0.2, 1.0, 5) * p.window_s
     xs = np.linspace(0.0, p.window_s, 200)
-    return Check("kinetic", "Straight flight among moving cylinders of random heading", "time flown t (s)",
-                 "P(no collision over t)", tuple(_survival(contact, grid, lambda t: np.exp(-rate * t))),
-                 (xs, np.exp(-rate * xs)),
-                 f"lambda = {p.density_per_km2:g}/km^2, A = {a:g} m, V = {p.speed:g} m/s, "
-                 f"U = {p.mover_speed_mps:g} m/s "
-                 f"in uniform directions, {n} maps; curve exp(-2 lambda A E|V-U| t), rate {rate:.4g}/s; 95 % Wilson "
-                 "intervals")
+    return Check(
+        "kinetic",
+        "Straight flight among moving cylinders of random heading",
+        "time flown t (s)",
+        "P(no collision over t)",
+        tuple(_survival(contact, grid, lambda t: np.exp(-rate * t))),
+        (xs, np.exp(-rate * xs)),
+        f"lambda = {p.density_per_km2:g}/km^2, A = {a:g} m, V = {p.speed:g} m/s, "
+        f"U = {p.mover_speed_mps:g} m/s "
+        f"in uniform directions, {n} maps; curve exp(-2 lambda A E|V-U| t), rate {rate:.4g}/s; 95 % Wilson "
+        "intervals",
+    )
 
 
 # ------------------------------------------------------------------------------------------------- last-moment turn
+
 
 def last_moment_case(rng: np.random.Generator, speed: float = 3.0) -> tuple[Scenario, Any, float, float]:
     """(scenario, (law, params), combined radius A, turn radius R_t): a cylinder dead ahead and a tau_saccade whose
@@ -156,9 +184,13 @@ def last_moment_case(rng: np.random.Generator, speed: float = 3.0) -> tuple[Scen
     theta = 2.0 * math.asin(radius / target)
     params = replace(p, tau_c=float(target / speed * optical_tau_ratio(theta)))
     at = target + 60.0
-    scenario = Scenario(name="last_moment", goal=Goal(position=(at + 400.0, 0.0), radius=5.0), uav=Uav(speed=speed),
-                        obstacles=(Obstacle(position=(at, 1e-3), radius=radius, name="ahead"),),
-                        sim=Sim(time_limit_s=(at + 2 * a) / speed))
+    scenario = Scenario(
+        name="last_moment",
+        goal=Goal(position=(at + 400.0, 0.0), radius=5.0),
+        uav=Uav(speed=speed),
+        obstacles=(Obstacle(position=(at, 1e-3), radius=radius, name="ahead"),),
+        sim=Sim(time_limit_s=(at + 2 * a) / speed),
+    )
     return scenario, (law, params), a, r_turn
 
 
@@ -190,58 +222,79 @@ def last_moment_check(n: int, seed_start: int = 0, progress: bool = False) -> Ch
         sel = (margins >= lo) & (margins < hi)
         if sel.any():
             x = 0.5 * (lo + hi)
-            points.append(Point(x, wilson(int(cleared[sel].sum()), int(sel.sum())), 1.0 if x > 0 else 0.0,
-                                int(sel.sum())))
+            points.append(
+                Point(x, wilson(int(cleared[sel].sum()), int(sel.sum())), 1.0 if x > 0 else 0.0, int(sel.sum()))
+            )
     xs = np.linspace(edges[0], edges[-1], 401)
-    return Check("last_moment", "The last-moment turn (tau_saccade, a cylinder dead ahead)",
-                 "d - V/b - sqrt(A^2 + 2 R_t A) when the saccade starts (m)", "fraction that clears the cylinder",
-                 tuple(points), (xs, (xs > 0).astype(float)),
-                 f"{len(margins)} episodes, r in U(5, 20) m, R_t = V / w_s with w_s in U(0.2, 1) rad/s, V = 3 m/s, "
-                 "delay 1/b (the saccade's turn-rate servo); the formula: clears iff the margin >= 0; 95 % Wilson "
-                 "intervals per margin bin")
+    return Check(
+        "last_moment",
+        "The last-moment turn (tau_saccade, a cylinder dead ahead)",
+        "d - V/b - sqrt(A^2 + 2 R_t A) when the saccade starts (m)",
+        "fraction that clears the cylinder",
+        tuple(points),
+        (xs, (xs > 0).astype(float)),
+        f"{len(margins)} episodes, r in U(5, 20) m, R_t = V / w_s with w_s in U(0.2, 1) rad/s, V = 3 m/s, "
+        "delay 1/b (the saccade's turn-rate servo); the formula: clears iff the margin >= 0; 95 % Wilson "
+        "intervals per margin bin",
+    )
 
 
 # ------------------------------------------------------------------------------------------------- optical identity
 
-OPTICAL_BINS = np.geomspace(0.01, 0.6, 9)           # width bin edges (rad)
+OPTICAL_BINS = np.geomspace(0.01, 0.6, 9)  # width bin edges (rad)
 
 
-def optical_scenario(seed: int, estimator: str, noise_deg: float, speed: float = 3.0,
-                     start_m: float = 1000.0) -> Scenario:
+def optical_scenario(
+    seed: int, estimator: str, noise_deg: float, speed: float = 3.0, start_m: float = 1000.0
+) -> Scenario:
     """A straight approach past a cylinder (r = 10 m, 20-40 m to the side of the line) from start_m away, flown
     until abreast of it."""
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0x0471,)))
     side = float(rng.uniform(20.0, 40.0))
-    return Scenario(name=f"optical_{estimator}", goal=Goal(position=(start_m + 400.0, 0.0), radius=5.0),
-                    uav=Uav(speed=speed), obstacles=(Obstacle(position=(start_m, side), radius=10.0, name="c"),),
-                    sensor=SensorSpec(estimator=estimator, width_noise_deg=noise_deg, estimator_window_s=2.0),
-                    sim=Sim(time_limit_s=start_m / speed), seed=seed)
+    return Scenario(
+        name=f"optical_{estimator}",
+        goal=Goal(position=(start_m + 400.0, 0.0), radius=5.0),
+        uav=Uav(speed=speed),
+        obstacles=(Obstacle(position=(start_m, side), radius=10.0, name="c"),),
+        sensor=SensorSpec(estimator=estimator, width_noise_deg=noise_deg, estimator_window_s=2.0),
+        sim=Sim(time_limit_s=start_m / speed),
+        seed=seed,
+    )
 
 
 def optical_ratios(record) -> tuple[np.ndarray, np.ndarray]:
     """(measured width, (theta / theta_dot) / (d / -d_dot)) on the rows where the estimate expands."""
-    rel = record.obstacle_xy[:, 0, :] - record.xy                                    # UAV -> centre
+    rel = record.obstacle_xy[:, 0, :] - record.xy  # UAV -> centre
     d = np.hypot(rel[:, 0], rel[:, 1])
     heading = record.heading
     closing = (rel[:, 0] * np.cos(heading) + rel[:, 1] * np.sin(heading)) * record.scenario.uav.speed / d
     ok = record.visible[:, 0] & (record.width_rate[:, 0] > 0) & (closing > 0)
-    ok[:5] = False                                                                    # estimators warming up
+    ok[:5] = False  # estimators warming up
     tau = record.width[ok, 0] / record.width_rate[ok, 0]
     return record.width[ok, 0], tau / (d[ok] / closing[ok])
 
 
-def optical_check(n: int, seed_start: int = 0, progress: bool = False, noise_deg: float = 0.0,
-                  estimators: Sequence[str] = ("finite_difference", "least_squares", "kalman"), speed: float = 3.0,
-                  start_m: float = 1000.0) -> list[Check]:
+def optical_check(
+    n: int,
+    seed_start: int = 0,
+    progress: bool = False,
+    noise_deg: float = 0.0,
+    estimators: Sequence[str] = ("finite_difference", "least_squares", "kalman"),
+    speed: float = 3.0,
+    start_m: float = 1000.0,
+) -> list[Check]:
     """One Check per estimator: per width bin, the mean over seeds of the mean ratio, with a 95 % t interval. The
     seeds vary the geometry (how far abreast the cylinder passes); `noise_deg` adds width noise (the finite
     difference then drowns at small widths, where theta_dot is tiny: the estimators' business, not the identity's)."""
     out = []
     centres = np.sqrt(OPTICAL_BINS[:-1] * OPTICAL_BINS[1:])
     for estimator in estimators:
-        records = fly([optical_scenario(seed_start + i, estimator, noise_deg, speed, start_m) for i in range(n)],
-                      _straight(),
-                      f"check: optical identity ({estimator})", progress)
+        records = fly(
+            [optical_scenario(seed_start + i, estimator, noise_deg, speed, start_m) for i in range(n)],
+            _straight(),
+            f"check: optical identity ({estimator})",
+            progress,
+        )
         per_seed = np.full((n, len(centres)), np.nan)
         for i, r in enumerate(records):
             width, ratio = optical_ratios(r)
@@ -253,22 +306,39 @@ def optical_check(n: int, seed_start: int = 0, progress: bool = False, noise_deg
         for j, c in enumerate(centres):
             col = per_seed[:, j][np.isfinite(per_seed[:, j])]
             if len(col) >= 2:
-                iv = paired_t(col - optical_tau_ratio(c))     # the mean deviation from the formula at the centre
+                iv = paired_t(col - optical_tau_ratio(c))  # the mean deviation from the formula at the centre
                 expected = float(optical_tau_ratio(c))
-                points.append(Point(float(c), Interval(iv.estimate + expected, iv.low + expected,
-                                                       iv.high + expected), expected, len(col)))
+                points.append(
+                    Point(
+                        float(c),
+                        Interval(iv.estimate + expected, iv.low + expected, iv.high + expected),
+                        expected,
+                        len(col),
+                    )
+                )
         xs = np.geomspace(OPTICAL_BINS[0], OPTICAL_BINS[-1], 200)
-        out.append(Check("optical", "The optical identity theta/theta_dot -> d/(-d_dot)", "angular width theta (rad)",
-                         "(theta/theta_dot) / (d/(-d_dot))", tuple(points), (xs, optical_tau_ratio(xs)),
-                         f"straight approach at {speed:g} m/s past an r = 10 m cylinder, width noise "
-                         f"{noise_deg:g} deg, "
-                         f"{n} seeds per estimator; curve (theta/2) cot(theta/2); 95 % t intervals over seeds",
-                         series=estimator))
+        out.append(
+            Check(
+                "optical",
+                "The optical identity theta/theta_dot -> d/(-d_dot)",
+                "angular width theta (rad)",
+                "(theta/theta_dot) / (d/(-d_dot))",
+                tuple(points),
+                (xs, optical_tau_ratio(xs)),
+                f"straight approach at {speed:g} m/s past an r = 10 m cylinder, width noise "
+                f"{noise_deg:g} deg, "
+                f"{n} seeds per estimator; curve (theta/2) cot(theta/2); 95 % t intervals over seeds",
+                series=estimator,
+            )
+        )
     return out
 
 
 def run_all(sizes: dict[str, int] | None = None, progress: bool = False) -> list[Check]:
     sizes = {**REPORT_EPISODES, **(sizes or {})}
-    return [poisson_check(sizes["poisson"], progress=progress), kinetic_check(sizes["kinetic"], progress=progress),
-            last_moment_check(sizes["last_moment"], progress=progress),
-            *optical_check(sizes["optical"], progress=progress)]
+    return [
+        poisson_check(sizes["poisson"], progress=progress),
+        kinetic_check(sizes["kinetic"], progress=progress),
+        last_moment_check(sizes["last_moment"], progress=progress),
+        *optical_check(sizes["optical"], progress=progress),
+    ]

@@ -6,8 +6,9 @@ import argparse
 import os
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, NoReturn, Sequence
+from typing import NoReturn
 
 from uav_mj.errors import GLUnavailableError, InputError
 
@@ -44,11 +45,15 @@ def check_writable_dir(path: Path, flag: str, given: Path | None = None) -> None
         while not probe.exists() and probe.parent != probe:
             probe = probe.parent
         if not probe.is_dir():
-            raise InputError(f"{flag} {shown!r} is a file, not a folder" if str(probe) == shown else
-                             f"{flag} {shown!r} cannot be made: {str(probe)!r} is a file")
+            raise InputError(
+                f"{flag} {shown!r} is a file, not a folder"
+                if str(probe) == shown
+                else f"{flag} {shown!r} cannot be made: {str(probe)!r} is a file"
+            )
         fd, name = tempfile.mkstemp(dir=probe, prefix=".uav-mj-probe-")
     except OSError as exc:
-        raise InputError(f"{flag} {shown!r} is not writable: no file can be created in {str(probe)!r} "
-                         f"({exc.strerror or exc})") from None
+        raise InputError(
+            f"{flag} {shown!r} is not writable: no file can be created in {str(probe)!r} ({exc.strerror or exc})"
+        ) from None
     os.close(fd)
     os.unlink(name)

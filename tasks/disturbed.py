@@ -14,17 +14,29 @@ from uav_mj.scenario import Actuator, Gust, Wind
 
 two_obstacles_crosswind = replace(two_obstacles, name="two_obstacles_crosswind", wind=Wind(mean=(0.0, 0.2)))
 
-two_obstacles_gusty = replace(two_obstacles, name="two_obstacles_gusty", wind=Wind(gusts=(
-    # A lateral 1-cos gust while the first obstacle is close (it is passed at about t = 440 s), then a head-wind ramp.
-    Gust(start_s=300.0, duration_s=120.0, amplitude=(0.0, -0.3), shape="one_minus_cos"),
-    Gust(start_s=500.0, duration_s=60.0, amplitude=(-0.2, 0.0), shape="ramp"),
-)))
+two_obstacles_gusty = replace(
+    two_obstacles,
+    name="two_obstacles_gusty",
+    wind=Wind(
+        gusts=(
+            # A lateral 1-cos gust while the first obstacle is close (it is passed at about t = 440 s), then a head-wind
+            # ramp.
+            Gust(start_s=300.0, duration_s=120.0, amplitude=(0.0, -0.3), shape="one_minus_cos"),
+            Gust(start_s=500.0, duration_s=60.0, amplitude=(-0.2, 0.0), shape="ramp"),
+        )
+    ),
+)
 
-two_obstacles_turbulent = replace(two_obstacles, name="two_obstacles_turbulent", seed=0, wind=Wind(
-    turbulence="custom", sigma_mps=(0.1, 0.1), length_m=(100.0, 100.0)))
+two_obstacles_turbulent = replace(
+    two_obstacles,
+    name="two_obstacles_turbulent",
+    seed=0,
+    wind=Wind(turbulence="custom", sigma_mps=(0.1, 0.1), length_m=(100.0, 100.0)),
+)
 
-two_obstacles_lag = replace(two_obstacles, name="two_obstacles_lag",
-                            actuator=Actuator(lag_s=0.5, delay_s=0.2, max_bank_deg=0.1))
+two_obstacles_lag = replace(
+    two_obstacles, name="two_obstacles_lag", actuator=Actuator(lag_s=0.5, delay_s=0.2, max_bank_deg=0.1)
+)
 
 GALLERY = (two_obstacles_crosswind, two_obstacles_gusty, two_obstacles_turbulent, two_obstacles_lag)
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from controllers.registry import LAWS, PAPER_LAWS
 from tasks.generators import GENERATORS
@@ -39,8 +39,9 @@ def _doc(d: Described) -> str:
 
 
 def _table(header: Sequence[str], rows: list[Sequence[str]]) -> str:
-    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-                      *("| " + " | ".join(r) + " |" for r in rows)])
+    return "\n".join(
+        ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
+    )
 
 
 def scenario_keys() -> str:
@@ -57,8 +58,10 @@ def law_params(laws: Sequence[str] = PAPER_LAWS) -> str:
     for name in laws:
         for d in describe(LAWS[name].Params):
             seen.setdefault(d.name, (d, []))[1].append(name)
-    rows = [[f"`{d.name}`", _value(d), d.unit, _doc(d), "all" if len(owners) == len(laws) else ", ".join(owners)]
-            for d, owners in seen.values()]
+    rows = [
+        [f"`{d.name}`", _value(d), d.unit, _doc(d), "all" if len(owners) == len(laws) else ", ".join(owners)]
+        for d, owners in seen.values()
+    ]
     return _table(("parameter", "default", "unit", "meaning", "laws"), rows)
 
 
@@ -91,7 +94,7 @@ def render(text: str, name: str, body: str) -> str:
     match = _pattern(name).search(text)
     if match is None:
         raise KeyError(f"no generated block {name!r}")
-    return text[:match.start(2)] + body + "\n" + text[match.end(2):]
+    return text[: match.start(2)] + body + "\n" + text[match.end(2) :]
 
 
 def stale(root: Path = ROOT) -> list[str]:
@@ -125,4 +128,3 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

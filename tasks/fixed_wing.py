@@ -23,8 +23,12 @@ FIELD_SEED = 2001
 
 def fixed_wing(scenario: Scenario, name: str, roll_compensation: bool = True) -> Scenario:
     """The scenario flown by the fixed wing at its defaults."""
-    return replace(scenario, name=name, uav=replace(scenario.uav, model="fixed_wing"),
-                   sensor=replace(scenario.sensor, roll_compensation=roll_compensation))
+    return replace(
+        scenario,
+        name=name,
+        uav=replace(scenario.uav, model="fixed_wing"),
+        sensor=replace(scenario.sensor, roll_compensation=roll_compensation),
+    )
 
 
 two_obstacles_fixed_wing = fixed_wing(two_obstacles, "two_obstacles_fixed_wing")
@@ -34,8 +38,13 @@ forest_unicycle = generate("random_field", make_params("random_field", {}), FIEL
 forest_fixed_wing = fixed_wing(forest_unicycle, "forest_fixed_wing")
 forest_fixed_wing_naive = fixed_wing(forest_unicycle, "forest_fixed_wing_naive", roll_compensation=False)
 
-GALLERY = (two_obstacles_fixed_wing, two_obstacles_fixed_wing_naive, forest_unicycle, forest_fixed_wing,
-           forest_fixed_wing_naive)
+GALLERY = (
+    two_obstacles_fixed_wing,
+    two_obstacles_fixed_wing_naive,
+    forest_unicycle,
+    forest_fixed_wing,
+    forest_fixed_wing_naive,
+)
 
 DESCRIPTIONS = {
     "two_obstacles_fixed_wing": "two_obstacles flown by a banking fixed wing (30 deg, tau 0.5 s), camera roll-compensated",

@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -33,16 +33,26 @@ from uav_mj.errors import InputError
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav
 
 DEFAULT_OUT = Path(__file__).parent / "scenarios" / "forest_2000.toml"
-FOREST_STREAM = 0xF0E5   # spawn key of the forest's positions (tasks.generators uses 0x5CE7)
+FOREST_STREAM = 0xF0E5  # spawn key of the forest's positions (tasks.generators uses 0x5CE7)
 
 
-def build(count: int = 2000, seed: int = 0, side_m: float = 2000.0, length_m: float = 1800.0,
-          radius_min_m: float = 2.0, radius_max_m: float = 6.0, clear_m: float = 50.0, range_m: float = 200.0,
-          name: str | None = None) -> Scenario:
+def build(
+    count: int = 2000,
+    seed: int = 0,
+    side_m: float = 2000.0,
+    length_m: float = 1800.0,
+    radius_min_m: float = 2.0,
+    radius_max_m: float = 6.0,
+    clear_m: float = 50.0,
+    range_m: float = 200.0,
+    name: str | None = None,
+) -> Scenario:
     """The forest for this seed (the same numbers on every machine: numpy's PCG64 and uniform draws)."""
     if not 0 < count <= 100_000 or not 0 < length_m < side_m or not 0 < radius_min_m <= radius_max_m:
-        raise InputError(f"forest: need 0 < count <= 100000, 0 < length_m < side_m, 0 < radius_min_m <= "
-                         f"radius_max_m (got {count}, {length_m}, {side_m}, {radius_min_m}, {radius_max_m})")
+        raise InputError(
+            f"forest: need 0 < count <= 100000, 0 < length_m < side_m, 0 < radius_min_m <= "
+            f"radius_max_m (got {count}, {length_m}, {side_m}, {radius_min_m}, {radius_max_m})"
+        )
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy=seed, spawn_key=(FOREST_STREAM,))))
     x0, half = length_m / 2.0 - side_m / 2.0, side_m / 2.0
     start, goal = np.zeros(2), np.array([length_m, 0.0])
@@ -51,11 +61,23 @@ def build(count: int = 2000, seed: int = 0, side_m: float = 2000.0, length_m: fl
         r = float(rng.uniform(radius_min_m, radius_max_m))
         xy = np.array([rng.uniform(x0, x0 + side_m), rng.uniform(-half, half)])
         if min(math.dist(xy, start), math.dist(xy, goal)) - r <= clear_m:
-            continue   # redrawn: the clear zones keep the start and the goal free
-        obstacles.append(Obstacle(position=(round(float(xy[0]), 3), round(float(xy[1]), 3)),
-                                  radius=round(r, 3), name=f"t{len(obstacles) + 1}"))
-    scenario = Scenario(name=name or f"forest_{count}", goal=Goal(position=(length_m, 0.0), radius=5.0),
-                        uav=Uav(), obstacles=tuple(obstacles), sensor=SensorSpec(range=range_m), sim=Sim(), seed=0)
+            continue  # redrawn: the clear zones keep the start and the goal free
+        obstacles.append(
+            Obstacle(
+                position=(round(float(xy[0]), 3), round(float(xy[1]), 3)),
+                radius=round(r, 3),
+                name=f"t{len(obstacles) + 1}",
+            )
+        )
+    scenario = Scenario(
+        name=name or f"forest_{count}",
+        goal=Goal(position=(length_m, 0.0), radius=5.0),
+        uav=Uav(),
+        obstacles=tuple(obstacles),
+        sensor=SensorSpec(range=range_m),
+        sim=Sim(),
+        seed=0,
+    )
     if not reachable(scenario):
         raise InputError(f"forest: seed {seed} leaves no free path from the start to the goal; try another seed")
     return scenario
@@ -65,14 +87,14 @@ def reachable(scenario: Scenario, cell_m: float = 2.0) -> bool:
     """Whether a body of the UAV's radius can get from the start to the goal between the standing cylinders:
     a flood fill of the free cells of a grid over the scene (a cell is free when every point of it is farther than
     r_i + the UAV radius from every centre: conservative, so True means a path exists)."""
-    from scipy import ndimage   # scipy comes with dm_control
+    from scipy import ndimage  # scipy comes with dm_control
 
     u = scenario.uav
     pts = np.array([o.position for o in scenario.obstacles] + [u.start, scenario.goal.position], dtype=float)
     lo, hi = pts.min(axis=0) - 20.0, pts.max(axis=0) + 20.0
-    nx, ny = (np.ceil((hi - lo) / cell_m).astype(int) + 1)
+    nx, ny = np.ceil((hi - lo) / cell_m).astype(int) + 1
     blocked = np.zeros((nx, ny), dtype=bool)
-    slack = cell_m * math.sqrt(0.5)   # centre of a cell to its corners
+    slack = cell_m * math.sqrt(0.5)  # centre of a cell to its corners
     for o in scenario.obstacles:
         reach = o.radius + u.radius + slack
         c = (np.asarray(o.position) - lo) / cell_m
@@ -91,13 +113,26 @@ def to_toml(scenario: Scenario, header: str = "") -> str:
     """The scenario file of a forest (what `build` sets; every other key at its default)."""
     u, g, s = scenario.uav, scenario.goal, scenario.sensor
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
-    lines += [f'name = "{scenario.name}"', "",
-              "[uav]", f"start = [{u.start[0]!r}, {u.start[1]!r}]", f"speed = {u.speed!r}", "",
-              "[goal]", f"position = [{g.position[0]!r}, {g.position[1]!r}]", f"radius = {g.radius!r}", "",
-              "[sensor]", f"range = {s.range!r}", ""]
+    lines += [
+        f'name = "{scenario.name}"',
+        "",
+        "[uav]",
+        f"start = [{u.start[0]!r}, {u.start[1]!r}]",
+        f"speed = {u.speed!r}",
+        "",
+        "[goal]",
+        f"position = [{g.position[0]!r}, {g.position[1]!r}]",
+        f"radius = {g.radius!r}",
+        "",
+        "[sensor]",
+        f"range = {s.range!r}",
+        "",
+    ]
     for o in scenario.obstacles:
-        lines.append(f'[[obstacles]]\nname = "{o.name}"\nposition = [{o.position[0]!r}, {o.position[1]!r}]\n'
-                     f"radius = {o.radius!r}")
+        lines.append(
+            f'[[obstacles]]\nname = "{o.name}"\nposition = [{o.position[0]!r}, {o.position[1]!r}]\n'
+            f"radius = {o.radius!r}"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -111,9 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def header(count: int, seed: int, range_m: float) -> str:
-    return (f"A forest of {count} cylinders, uniform in a 2 km x 2 km square, radii 2-6 m, the goal reachable.\n"
-            f"Written by: python -m tasks.forest --count {count} --seed {seed} --range {range_m:g}\n"
-            "(tasks/forest.py says how it is drawn). Fly it with: python -m tasks.run --scenario THIS_FILE")
+    return (
+        f"A forest of {count} cylinders, uniform in a 2 km x 2 km square, radii 2-6 m, the goal reachable.\n"
+        f"Written by: python -m tasks.forest --count {count} --seed {seed} --range {range_m:g}\n"
+        "(tasks/forest.py says how it is drawn). Fly it with: python -m tasks.run --scenario THIS_FILE"
+    )
 
 
 def _main(argv: Sequence[str] | None) -> int:

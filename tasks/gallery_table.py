@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import Sequence
 
 from controllers.registry import LAWS, PAPER_LAWS
 from tasks.disturbed import GALLERY
@@ -34,8 +34,10 @@ def table(jobs: int = 2) -> str:
     pairs = [(s.name, law) for s in SCENES for law in PAPER_LAWS]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         results = list(pool.map(fly, *zip(*pairs)))
-    lines = ["| task | law | outcome | time [s] | path [m] | min distance obstacle_1 / obstacle_2 [m] |",
-             "|---|---|---|---:|---:|---|"]
+    lines = [
+        "| task | law | outcome | time [s] | path [m] | min distance obstacle_1 / obstacle_2 [m] |",
+        "|---|---|---|---:|---:|---|",
+    ]
     for (scene, law), m in zip(pairs, results):
         distances = " / ".join(f"{o.min_distance_m:.1f}" for o in m.obstacles)
         lines.append(f"| {scene} | {law} | {m.outcome} | {m.time_s:.0f} | {m.path_length_m:.1f} | {distances} |")

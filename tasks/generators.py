@@ -28,14 +28,15 @@ Kinds:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from uav_mj.errors import ValidationError, unknown_choice
-from uav_mj.params import fraction, from_mapping, listing as params_listing, nonnegative, ordered, param, \
-    positive
+from uav_mj.params import fraction, from_mapping, nonnegative, ordered, param, positive
+from uav_mj.params import listing as params_listing
 from uav_mj.scenario import Goal, Obstacle, Scenario, Sim, Uav
 
 UAV_RADIUS_M = Uav().radius
@@ -54,14 +55,20 @@ class Course:
 
     length_m: float = param(300.0, "m", "start-to-goal distance (start (0, 0), goal (length_m, 0))")
     speed: float = param(3.0, "m/s", "airspeed (paper: 0.9; 3 keeps campaigns cheap)")
-    goal_radius_m: float = param(5.0, "m", "goal reached within this distance (paper: 1; at 3 m/s a UAV that "
-                                        "misses a 1 m goal can orbit it until the time limit)")
+    goal_radius_m: float = param(
+        5.0,
+        "m",
+        "goal reached within this distance (paper: 1; at 3 m/s a UAV that "
+        "misses a 1 m goal can orbit it until the time limit)",
+    )
 
     def __post_init__(self) -> None:
         positive("speed", self.speed), positive("length_m", self.length_m)
         positive("goal_radius_m", self.goal_radius_m)
         if self.length_m <= 2 * self.goal_radius_m:
-            raise ValidationError("length_m", self.length_m, f"must exceed 2 x goal_radius_m = {2 * self.goal_radius_m} m")
+            raise ValidationError(
+                "length_m", self.length_m, f"must exceed 2 x goal_radius_m = {2 * self.goal_radius_m} m"
+            )
 
 
 @dataclass(frozen=True)
@@ -71,8 +78,9 @@ class RandomField(Course):
     radius_max_m: float = param(20.0, "m", "largest cylinder radius")
     half_width_m: float = param(150.0, "m", "field rectangle: x in [0, length_m], |y| <= half_width_m")
     clear_radius_m: float = param(60.0, "m", "no obstacle surface within this distance of the start or the goal")
-    estimated_radius_m: float | None = param(None, "m", "size prior given to every obstacle (default: the true "
-                                                        "radius)", kind="float")
+    estimated_radius_m: float | None = param(
+        None, "m", "size prior given to every obstacle (default: the true radius)", kind="float"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -82,13 +90,17 @@ class RandomField(Course):
         if self.clear_radius_m < UAV_RADIUS_M:
             raise ValidationError("clear_radius_m", self.clear_radius_m, f"must be >= the UAV radius {UAV_RADIUS_M} m")
         if self.clear_radius_m + self.radius_max_m >= min(self.half_width_m, self.length_m / 2.0) * 0.9:
-            raise ValidationError("clear_radius_m", self.clear_radius_m,
-                                  "clear_radius_m + radius_max_m must be < 0.9 x min(half_width_m, length_m / 2)")
+            raise ValidationError(
+                "clear_radius_m",
+                self.clear_radius_m,
+                "clear_radius_m + radius_max_m must be < 0.9 x min(half_width_m, length_m / 2)",
+            )
         if self.estimated_radius_m is not None:
             positive("estimated_radius_m", self.estimated_radius_m)
         if self.density_per_km2 * self.length_m * 2 * self.half_width_m * 1e-6 > MAX_EXPECTED_OBSTACLES:
-            raise ValidationError("density_per_km2", self.density_per_km2,
-                                  f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles")
+            raise ValidationError(
+                "density_per_km2", self.density_per_km2, f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles"
+            )
 
 
 @dataclass(frozen=True)
@@ -151,8 +163,11 @@ class GoalBehind(Course):
         positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
         nonnegative("offset_max_m", self.offset_max_m)
         if self.standoff_m <= UAV_RADIUS_M + self.goal_radius_m:
-            raise ValidationError("standoff_m", self.standoff_m, f"must exceed the UAV radius + goal_radius_m "
-                                  f"({UAV_RADIUS_M + self.goal_radius_m} m)")
+            raise ValidationError(
+                "standoff_m",
+                self.standoff_m,
+                f"must exceed the UAV radius + goal_radius_m ({UAV_RADIUS_M + self.goal_radius_m} m)",
+            )
         if self.length_m - self.standoff_m - 2 * self.radius_max_m <= UAV_RADIUS_M + 1.0:
             raise ValidationError("standoff_m", self.standoff_m, "puts the obstacle on the start for this length_m")
 
@@ -164,14 +179,20 @@ class MovingCylinders(Course):
     radius_max_m: float = param(15.0, "m", "")
     speed_min_mps: float = param(0.5, "m/s", "cylinder ground speed, uniform in [min, max]")
     speed_max_mps: float = param(2.0, "m/s", "")
-    crossing_min_deg: float = param(45.0, "deg", "angle between the cylinder's velocity and the course, uniform in "
-                                              "[min, max], from the left or the right (90: square crossing, 180: "
-                                              "head-on, 0: the UAV overtakes)")
+    crossing_min_deg: float = param(
+        45.0,
+        "deg",
+        "angle between the cylinder's velocity and the course, uniform in "
+        "[min, max], from the left or the right (90: square crossing, 180: "
+        "head-on, 0: the UAV overtakes)",
+    )
     crossing_max_deg: float = param(135.0, "deg", "")
     at_min: float = param(0.3, "", "encounter point along the course, fraction in [at_min, at_max]")
     at_max: float = param(0.7, "", "")
     miss_max_m: float = param(5.0, "m", "the cylinder's axis passes the encounter point within this distance (uniform)")
-    clear_radius_m: float = param(30.0, "m", "no cylinder surface within this distance of the start or the goal at t = 0")
+    clear_radius_m: float = param(
+        30.0, "m", "no cylinder surface within this distance of the start or the goal at t = 0"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -180,8 +201,11 @@ class MovingCylinders(Course):
         positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
         positive("speed_min_mps", self.speed_min_mps), ordered(self, "speed_min_mps", "speed_max_mps")
         if not 0.0 <= self.crossing_min_deg <= self.crossing_max_deg <= 180.0:
-            raise ValidationError("crossing_min_deg", self.crossing_min_deg,
-                                  "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180")
+            raise ValidationError(
+                "crossing_min_deg",
+                self.crossing_min_deg,
+                "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180",
+            )
         fraction("at_min", self.at_min), fraction("at_max", self.at_max), ordered(self, "at_min", "at_max")
         nonnegative("miss_max_m", self.miss_max_m)
         if self.clear_radius_m < UAV_RADIUS_M:
@@ -190,8 +214,12 @@ class MovingCylinders(Course):
 
 @dataclass(frozen=True)
 class BooleanField:
-    field_m: float = param(150.0, "m", "L: the flight length the formula covers (the field is homogeneous within reach "
-                                    "of the course's first field_m; the goal lies beyond the field)")
+    field_m: float = param(
+        150.0,
+        "m",
+        "L: the flight length the formula covers (the field is homogeneous within reach "
+        "of the course's first field_m; the goal lies beyond the field)",
+    )
     speed: float = param(3.0, "m/s", "airspeed")
     goal_radius_m: float = param(5.0, "m", "goal radius")
     density_per_km2: float = param(100.0, "1/km^2", "Poisson intensity of cylinder centres")
@@ -203,8 +231,12 @@ class BooleanField:
         _check_poisson(self)
         positive("field_m", self.field_m)
         if self.half_width_m < self.radius_max_m + UAV_RADIUS_M:
-            raise ValidationError("half_width_m", self.half_width_m, f"must be >= radius_max_m + the UAV radius "
-                                  f"= {self.radius_max_m + UAV_RADIUS_M} m (the field must cover every contact)")
+            raise ValidationError(
+                "half_width_m",
+                self.half_width_m,
+                f"must be >= radius_max_m + the UAV radius "
+                f"= {self.radius_max_m + UAV_RADIUS_M} m (the field must cover every contact)",
+            )
 
 
 @dataclass(frozen=True)
@@ -242,32 +274,46 @@ def _poisson_cylinders(p: Any, rng: np.random.Generator, moving: bool) -> list[O
     keep = np.hypot(xy[:, 0], xy[:, 1]) > radius + UAV_RADIUS_M
     obstacles = []
     for i in np.flatnonzero(keep):
-        velocity = (p.mover_speed_mps * math.cos(heading[i]), p.mover_speed_mps * math.sin(heading[i])) if moving \
+        velocity = (
+            (p.mover_speed_mps * math.cos(heading[i]), p.mover_speed_mps * math.sin(heading[i]))
+            if moving
             else (0.0, 0.0)
-        obstacles.append(Obstacle(position=(float(xy[i, 0]), float(xy[i, 1])), radius=float(radius[i]),
-                                  name=f"b{len(obstacles) + 1}", velocity=velocity))
+        )
+        obstacles.append(
+            Obstacle(
+                position=(float(xy[i, 0]), float(xy[i, 1])),
+                radius=float(radius[i]),
+                name=f"b{len(obstacles) + 1}",
+                velocity=velocity,
+            )
+        )
     return obstacles
 
 
 def _build_boolean_field(p: BooleanField, rng: np.random.Generator, name: str) -> Scenario:
     _, x1, _ = field_extent(p)
     goal = Goal(position=(x1 + p.radius_max_m + UAV_RADIUS_M + p.goal_radius_m + 1.0, 0.0), radius=p.goal_radius_m)
-    return Scenario(name=name, goal=goal, uav=Uav(speed=p.speed), obstacles=tuple(_poisson_cylinders(p, rng, False)),
-                    sim=Sim())
+    return Scenario(
+        name=name, goal=goal, uav=Uav(speed=p.speed), obstacles=tuple(_poisson_cylinders(p, rng, False)), sim=Sim()
+    )
 
 
 def _build_moving_field(p: MovingField, rng: np.random.Generator, name: str) -> Scenario:
     _, x1, _ = field_extent(p)
     goal = Goal(position=(x1 + p.radius_max_m + UAV_RADIUS_M + p.goal_radius_m + 1.0, 0.0), radius=p.goal_radius_m)
-    return Scenario(name=name, goal=goal, uav=Uav(speed=p.speed), obstacles=tuple(_poisson_cylinders(p, rng, True)),
-                    sim=Sim(time_limit_s=p.window_s))
+    return Scenario(
+        name=name,
+        goal=goal,
+        uav=Uav(speed=p.speed),
+        obstacles=tuple(_poisson_cylinders(p, rng, True)),
+        sim=Sim(time_limit_s=p.window_s),
+    )
 
 
 def _scenario(name: str, course: Any, obstacles: list[Obstacle]) -> Scenario:
     length = getattr(course, "length_m", 1000.0)
     goal = Goal(position=(float(length), 0.0), radius=float(getattr(course, "goal_radius_m", 1.0)))
-    return Scenario(name=name, goal=goal, uav=Uav(speed=float(course.speed)),
-                    obstacles=tuple(obstacles), sim=Sim())
+    return Scenario(name=name, goal=goal, uav=Uav(speed=float(course.speed)), obstacles=tuple(obstacles), sim=Sim())
 
 
 def _build_random_field(p: RandomField, rng: np.random.Generator, name: str) -> Scenario:
@@ -283,8 +329,11 @@ def _build_random_field(p: RandomField, rng: np.random.Generator, name: str) -> 
                 break
         else:  # validation makes this unreachable: the rectangle always has room outside the clear zones
             raise ValidationError("clear_radius_m", p.clear_radius_m, "leaves no room for obstacles in the field")
-        obstacles.append(Obstacle(position=(float(xy[0]), float(xy[1])), radius=r,
-                                  estimated_radius=p.estimated_radius_m, name=f"c{i + 1}"))
+        obstacles.append(
+            Obstacle(
+                position=(float(xy[0]), float(xy[1])), radius=r, estimated_radius=p.estimated_radius_m, name=f"c{i + 1}"
+            )
+        )
     return _scenario(name, p, obstacles)
 
 
@@ -297,8 +346,14 @@ def _build_paper_jitter(p: PaperJitter, rng: np.random.Generator, name: str) -> 
         scale = float(rng.uniform(1.0 - p.radius_jitter, 1.0 + p.radius_jitter))
         dx, dy = rng.normal(0.0, p.position_jitter_m, 2) if p.position_jitter_m > 0 else (0.0, 0.0)
         prior = None if o.estimated_radius is None else o.estimated_radius * scale
-        obstacles.append(Obstacle(position=(o.position[0] + float(dx), o.position[1] + float(dy)),
-                                  radius=o.radius * scale, estimated_radius=prior, name=o.name))
+        obstacles.append(
+            Obstacle(
+                position=(o.position[0] + float(dx), o.position[1] + float(dy)),
+                radius=o.radius * scale,
+                estimated_radius=prior,
+                name=o.name,
+            )
+        )
     return _scenario(name, p, obstacles)
 
 
@@ -313,8 +368,14 @@ def _build_gap(p: Gap, rng: np.random.Generator, name: str) -> Scenario:
     x = p.at * p.length_m
     c = float(rng.uniform(-p.offset_max_m, p.offset_max_m))
     half = p.gap_m / 2.0 + p.radius_m
-    return _scenario(name, p, [Obstacle(position=(x, c + half), radius=p.radius_m, name="left_post"),
-                               Obstacle(position=(x, c - half), radius=p.radius_m, name="right_post")])
+    return _scenario(
+        name,
+        p,
+        [
+            Obstacle(position=(x, c + half), radius=p.radius_m, name="left_post"),
+            Obstacle(position=(x, c - half), radius=p.radius_m, name="right_post"),
+        ],
+    )
 
 
 def _build_goal_behind(p: GoalBehind, rng: np.random.Generator, name: str) -> Scenario:
@@ -334,17 +395,26 @@ def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: 
             encounter = np.array([x, float(rng.uniform(-p.miss_max_m, p.miss_max_m))])
             speed = float(rng.uniform(p.speed_min_mps, p.speed_max_mps))
             angle = math.radians(float(rng.uniform(p.crossing_min_deg, p.crossing_max_deg)))
-            angle = angle if rng.random() < 0.5 else -angle    # from the right (moving north) or from the left
+            angle = angle if rng.random() < 0.5 else -angle  # from the right (moving north) or from the left
             velocity = speed * np.array([math.cos(angle), math.sin(angle)])
-            xy = encounter - velocity * (x / p.speed)           # there when the UAV, flying straight, arrives
+            xy = encounter - velocity * (x / p.speed)  # there when the UAV, flying straight, arrives
             if min(np.hypot(*(xy - start)), np.hypot(*(xy - goal))) > p.clear_radius_m + r:
                 break
         else:
-            raise ValidationError("clear_radius_m", p.clear_radius_m,
-                                  "leaves no start position for a cylinder on a collision course; widen the "
-                                  "crossing angles or the speed range")
-        obstacles.append(Obstacle(position=(float(xy[0]), float(xy[1])), radius=r, name=f"m{i + 1}",
-                                  velocity=(float(velocity[0]), float(velocity[1]))))
+            raise ValidationError(
+                "clear_radius_m",
+                p.clear_radius_m,
+                "leaves no start position for a cylinder on a collision course; widen the "
+                "crossing angles or the speed range",
+            )
+        obstacles.append(
+            Obstacle(
+                position=(float(xy[0]), float(xy[1])),
+                radius=r,
+                name=f"m{i + 1}",
+                velocity=(float(velocity[0]), float(velocity[1])),
+            )
+        )
     return _scenario(name, p, obstacles)
 
 
@@ -355,7 +425,9 @@ def _check_poisson(p: BooleanField | MovingField) -> None:
     nonnegative("density_per_km2", p.density_per_km2)
     x0, x1, w = field_extent(p)
     if p.density_per_km2 * 1e-6 * (x1 - x0) * 2 * w > MAX_EXPECTED_OBSTACLES:
-        raise ValidationError("density_per_km2", p.density_per_km2, f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles")
+        raise ValidationError(
+            "density_per_km2", p.density_per_km2, f"gives > {MAX_EXPECTED_OBSTACLES} expected obstacles"
+        )
 
 
 @dataclass(frozen=True)
@@ -366,21 +438,44 @@ class GeneratorKind:
     summary: str
 
 
-GENERATORS: dict[str, GeneratorKind] = {g.name: g for g in (
-    GeneratorKind("random_field", RandomField, _build_random_field,
-                  "Poisson field of cylinders between start and goal, clear zones around both"),
-    GeneratorKind("paper_jitter", PaperJitter, _build_paper_jitter,
-                  "the paper's scenarios with jittered obstacle positions and radii"),
-    GeneratorKind("head_on", HeadOn, _build_head_on, "one cylinder on the start-goal line (constant bearing)"),
-    GeneratorKind("gap", Gap, _build_gap, "two cylinders with a gap of given width across the line"),
-    GeneratorKind("goal_behind", GoalBehind, _build_goal_behind, "the goal directly behind a cylinder"),
-    GeneratorKind("moving_cylinders", MovingCylinders, _build_moving_cylinders,
-                  "cylinders at constant velocity, each on a collision course with the straight flight"),
-    GeneratorKind("boolean_field", BooleanField, _build_boolean_field,
-                  "homogeneous Poisson field without cleared zones (the Boolean-model check)"),
-    GeneratorKind("moving_field", MovingField, _build_moving_field,
-                  "Poisson field of cylinders moving in random directions, flown for a fixed time (kinetic check)"),
-)}
+GENERATORS: dict[str, GeneratorKind] = {
+    g.name: g
+    for g in (
+        GeneratorKind(
+            "random_field",
+            RandomField,
+            _build_random_field,
+            "Poisson field of cylinders between start and goal, clear zones around both",
+        ),
+        GeneratorKind(
+            "paper_jitter",
+            PaperJitter,
+            _build_paper_jitter,
+            "the paper's scenarios with jittered obstacle positions and radii",
+        ),
+        GeneratorKind("head_on", HeadOn, _build_head_on, "one cylinder on the start-goal line (constant bearing)"),
+        GeneratorKind("gap", Gap, _build_gap, "two cylinders with a gap of given width across the line"),
+        GeneratorKind("goal_behind", GoalBehind, _build_goal_behind, "the goal directly behind a cylinder"),
+        GeneratorKind(
+            "moving_cylinders",
+            MovingCylinders,
+            _build_moving_cylinders,
+            "cylinders at constant velocity, each on a collision course with the straight flight",
+        ),
+        GeneratorKind(
+            "boolean_field",
+            BooleanField,
+            _build_boolean_field,
+            "homogeneous Poisson field without cleared zones (the Boolean-model check)",
+        ),
+        GeneratorKind(
+            "moving_field",
+            MovingField,
+            _build_moving_field,
+            "Poisson field of cylinders moving in random directions, flown for a fixed time (kinetic check)",
+        ),
+    )
+}
 
 
 def get_generator(kind: str) -> GeneratorKind:
@@ -400,7 +495,6 @@ def listing() -> str:
         lines.append(f"  {g.name:<18}{g.summary}")
         lines += params_listing(g.Params)
     return "\n".join(lines)
-
 
 
 def generate(kind: str, params: Any, seed: int, name: str | None = None) -> Scenario:

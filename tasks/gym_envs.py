@@ -22,12 +22,12 @@ import gymnasium
 
 from tasks.generators import generate, get_generator, make_params
 from tasks.registry import ALL_TASKS, get_task
-from uav_mj.rl.episodes import Generator
 from uav_mj.rl.env import UavEnv
+from uav_mj.rl.episodes import Generator
 from uav_mj.rl.vector_env import UavVectorEnv
 
 NAMESPACE = "uav_mj"
-GENERATED_SLOTS = 24   # random_field's defaults: Poisson(9) obstacles, more than 24 about once in 100 000 worlds
+GENERATED_SLOTS = 24  # random_field's defaults: Poisson(9) obstacles, more than 24 about once in 100 000 worlds
 ENV_OPTIONS = ("slots", "normalize_action", "flatten", "render_mode")
 VECTOR_OPTIONS = (*ENV_OPTIONS, "nthread", "max_episode_steps")
 
@@ -46,7 +46,7 @@ def task_vector_env(num_envs: int, task: str, **options: Any) -> UavVectorEnv:
 
 
 def _generator(kind: str, values: dict[str, Any]) -> Generator:
-    params = make_params(kind, values)   # every key and value checked now, not at the first reset
+    params = make_params(kind, values)  # every key and value checked now, not at the first reset
     return lambda seed: generate(kind, params, seed)
 
 
@@ -84,8 +84,9 @@ def register() -> list[str]:
     def add(id_: str, entry: str, vector: str, **kwargs: Any) -> None:
         if id_ in gymnasium.registry:
             del gymnasium.registry[id_]
-        gymnasium.register(id=id_, entry_point=entry, vector_entry_point=vector, kwargs=kwargs,
-                           disable_env_checker=False)
+        gymnasium.register(
+            id=id_, entry_point=entry, vector_entry_point=vector, kwargs=kwargs, disable_env_checker=False
+        )
         ids.append(id_)
 
     for name in ALL_TASKS:

@@ -14,10 +14,11 @@ import json
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -33,9 +34,9 @@ SCHEMA_FILE = Path(__file__).resolve().parents[1] / "docs" / "leaderboard.schema
 @dataclass(frozen=True)
 class Bin:
     name: str
-    family: str        # "static": no moving obstacle in the scene; "moving": some
-    axis: str          # the results-table column that places an episode (docs/difficulty.md)
-    low: float         # low <= value < high
+    family: str  # "static": no moving obstacle in the scene; "moving": some
+    axis: str  # the results-table column that places an episode (docs/difficulty.md)
+    low: float  # low <= value < high
     high: float
 
 
@@ -81,10 +82,13 @@ def cell(rows: list[dict[str, str]]) -> dict[str, Any]:
     n = len(rows)
     ok = sum(r["success"] == "true" for r in rows)
     rate = wilson(ok, n)
-    return {"n": n, "success": {"rate": rate.estimate if n else None, "low": rate.low, "high": rate.high},
-            "median_min_clearance_m": _median([_f(r["min_clearance_m"]) for r in rows]),
-            "median_min_ttc_s": _median([_f(r["min_ttc_s"]) for r in rows]),
-            "median_path_excess_ratio": _median([_f(r["path_excess_ratio"]) for r in rows if r["success"] == "true"])}
+    return {
+        "n": n,
+        "success": {"rate": rate.estimate if n else None, "low": rate.low, "high": rate.high},
+        "median_min_clearance_m": _median([_f(r["min_clearance_m"]) for r in rows]),
+        "median_min_ttc_s": _median([_f(r["min_ttc_s"]) for r in rows]),
+        "median_path_excess_ratio": _median([_f(r["path_excess_ratio"]) for r in rows if r["success"] == "true"]),
+    }
 
 
 def protocol() -> dict[str, Any]:
@@ -93,23 +97,39 @@ def protocol() -> dict[str, Any]:
 
     spec = tomllib.loads(PROTOCOL_FILE.read_text(encoding="utf-8"))
     spec.pop("laws", None)
-    return {"name": SCHEMA, "campaign": spec,
-            "bins": [{"name": b.name, "family": b.family, "axis": b.axis, "low": b.low,
-                      "high": None if math.isinf(b.high) else b.high} for b in BINS]}
+    return {
+        "name": SCHEMA,
+        "campaign": spec,
+        "bins": [
+            {
+                "name": b.name,
+                "family": b.family,
+                "axis": b.axis,
+                "low": b.low,
+                "high": None if math.isinf(b.high) else b.high,
+            }
+            for b in BINS
+        ],
+    }
 
 
 def _scene(row: dict[str, str]) -> tuple:
     """What makes an episode's scene: generator, level, seed, every generator parameter and level override (not
     the law)."""
-    return (row["generator"], row["kind"], row["level"], row["seed"],
-            tuple(sorted((k, v) for k, v in row.items() if k.startswith(("gen.", "dist.")) and v != "")))
+    return (
+        row["generator"],
+        row["kind"],
+        row["level"],
+        row["seed"],
+        tuple(sorted((k, v) for k, v in row.items() if k.startswith(("gen.", "dist.")) and v != "")),
+    )
 
 
 def protocol_scenes() -> set[tuple]:
     import tomllib
 
-    from tasks.campaign.spec import expand, spec_from_dict
     from tasks.campaign.results import flatten
+    from tasks.campaign.spec import expand, spec_from_dict
 
     data = tomllib.loads(PROTOCOL_FILE.read_text(encoding="utf-8"))
     return {_scene(flatten({"config": c, "metrics": {}})) for c in expand(spec_from_dict(data))}
@@ -121,13 +141,19 @@ def check_coverage(rows: list[dict[str, str]]) -> None:
     for law in sorted({r["law"] for r in rows}):
         flown = [_scene(r) for r in rows if r["law"] == law]
         if set(flown) != expected or len(flown) != len(expected):
-            raise InputError(f"results law {law!r}: flew {len(set(flown) & expected)} of the protocol's "
-                             f"{len(expected)} scenes (and {len(set(flown) - expected)} others): a leaderboard "
-                             "needs the whole protocol, tasks/campaigns/leaderboard.toml")
+            raise InputError(
+                f"results law {law!r}: flew {len(set(flown) & expected)} of the protocol's "
+                f"{len(expected)} scenes (and {len(set(flown) - expected)} others): a leaderboard "
+                "needs the whole protocol, tasks/campaigns/leaderboard.toml"
+            )
 
 
-def build(rows: list[dict[str, str]], wall_time_s: float | None = None, workers: int | None = None,
-          submitter: str = "uav-mj baselines") -> dict[str, Any]:
+def build(
+    rows: list[dict[str, str]],
+    wall_time_s: float | None = None,
+    workers: int | None = None,
+    submitter: str = "uav-mj baselines",
+) -> dict[str, Any]:
     """The leaderboard JSON of a results table flown under the protocol (checked: every law, every scene)."""
     from controllers.registry import LAWS
 
@@ -140,19 +166,34 @@ def build(rows: list[dict[str, str]], wall_time_s: float | None = None, workers:
         mine = [r for r in rows if r["law"] == law]
         params = {k[4:]: v for k, v in mine[0].items() if k.startswith("law.") and v != ""}
         results = [{"bin": b.name, **cell([r for r in mine if bin_of(r) == b])} for b in BINS]
-        entries.append({"law": law, "privileged": mine[0].get("privileged") == "true", "params": params,
-                        "submitter": submitter, "results": results,
-                        "all": cell([r for r in mine if bin_of(r) is not None])})
+        entries.append(
+            {
+                "law": law,
+                "privileged": mine[0].get("privileged") == "true",
+                "params": params,
+                "submitter": submitter,
+                "results": results,
+                "all": cell([r for r in mine if bin_of(r) is not None]),
+            }
+        )
     versions = {}
     for package in ("uav-mj", "mujoco", "numpy"):
         try:
             versions[package] = metadata.version(package)
         except metadata.PackageNotFoundError:
             versions[package] = "not installed"
-    return {"schema": SCHEMA, "protocol": protocol(),
-            "harness": {"versions": versions, "engine": "batch", "workers": workers, "wall_time_s": wall_time_s,
-                        "episodes": len(rows)},
-            "entries": entries}
+    return {
+        "schema": SCHEMA,
+        "protocol": protocol(),
+        "harness": {
+            "versions": versions,
+            "engine": "batch",
+            "workers": workers,
+            "wall_time_s": wall_time_s,
+            "episodes": len(rows),
+        },
+        "entries": entries,
+    }
 
 
 def validate(data: Any) -> None:
@@ -167,11 +208,14 @@ def validate(data: Any) -> None:
         where = "/".join(str(p) for p in error.absolute_path) or "(top)"
         raise InputError(f"leaderboard {where}: {error.message}")
     if data["protocol"] != protocol():
-        raise InputError(f"leaderboard protocol differs from {SCHEMA} as published (tasks/campaigns/leaderboard.toml "
-                         "and tasks/leaderboard.py BINS): results are comparable only under the same protocol")
+        raise InputError(
+            f"leaderboard protocol differs from {SCHEMA} as published (tasks/campaigns/leaderboard.toml "
+            "and tasks/leaderboard.py BINS): results are comparable only under the same protocol"
+        )
 
 
 # ------------------------------------------------------------------------------------------------- rendering
+
 
 def _pct(c: dict[str, Any]) -> str:
     s = c["success"]
@@ -190,8 +234,11 @@ def winners(board: dict[str, Any]) -> dict[str, list[str]]:
     """Per bin, the non-privileged laws with the highest success rate (ties share)."""
     out = {}
     for j, b in enumerate(BINS):
-        rates = {e["law"]: e["results"][j]["success"]["rate"] for e in board["entries"]
-                 if not e["privileged"] and e["results"][j]["success"]["rate"] is not None}
+        rates = {
+            e["law"]: e["results"][j]["success"]["rate"]
+            for e in board["entries"]
+            if not e["privileged"] and e["results"][j]["success"]["rate"] is not None
+        }
         best = max(rates.values(), default=None)
         out[b.name] = [law for law, r in rates.items() if r == best] if best is not None else []
     return out
@@ -200,19 +247,32 @@ def winners(board: dict[str, Any]) -> dict[str, list[str]]:
 def render(board: dict[str, Any]) -> str:
     """Two markdown tables, laws x bins: success with its interval (the winner in bold), and the medians."""
     wins = winners(board)
-    name = lambda e: e["law"] + (" (privileged)" if e["privileged"] else "")   # noqa: E731
+    name = lambda e: e["law"] + (" (privileged)" if e["privileged"] else "")  # noqa: E731
     n = board["entries"][0]["results"] if board["entries"] else []
     head = ["law", *(f"{b.name} (n={c['n']})" for b, c in zip(BINS, n)), "all"]
-    lines = ["Success % [95 % Wilson interval]; bold: the best non-privileged law in the bin.", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = [
+        "Success % [95 % Wilson interval]; bold: the best non-privileged law in the bin.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     for e in board["entries"]:
         cells = [f"**{_pct(c)}**" if e["law"] in wins[b.name] else _pct(c) for b, c in zip(BINS, e["results"])]
         lines.append("| " + " | ".join([name(e), *cells, _pct(e["all"])]) + " |")
-    lines += ["", "Median minimum clearance (m) / median minimum time to collision (s) / median path excess "
-              "(%, successful episodes):", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += [
+        "",
+        "Median minimum clearance (m) / median minimum time to collision (s) / median path excess "
+        "(%, successful episodes):",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     for e in board["entries"]:
-        cells = [f"{_num(c['median_min_clearance_m'], '.1f')} / {_num(c['median_min_ttc_s'], '.1f')} / "
-                 f"{_num(_percent(c['median_path_excess_ratio']), '.1f')}" for c in (*e["results"], e["all"])]
+        cells = [
+            f"{_num(c['median_min_clearance_m'], '.1f')} / {_num(c['median_min_ttc_s'], '.1f')} / "
+            f"{_num(_percent(c['median_path_excess_ratio']), '.1f')}"
+            for c in (*e["results"], e["all"])
+        ]
         lines.append("| " + " | ".join([name(e), *cells]) + " |")
     return "\n".join(lines)
 
@@ -235,8 +295,12 @@ def plot(board: dict[str, Any], path: Path) -> Path:
     def series(e):
         r = [c["success"] for c in e["results"]]
         y = np.array([np.nan if s["rate"] is None else 100 * s["rate"] for s in r])
-        err = np.array([[0 if s["rate"] is None else 100 * (s["rate"] - s["low"]) for s in r],
-                        [0 if s["rate"] is None else 100 * (s["high"] - s["rate"]) for s in r]])
+        err = np.array(
+            [
+                [0 if s["rate"] is None else 100 * (s["rate"] - s["low"]) for s in r],
+                [0 if s["rate"] is None else 100 * (s["high"] - s["rate"]) for s in r],
+            ]
+        )
         return y, err
 
     bounds = {e["law"]: series(e)[0] for e in entries if e["law"] in ("straight", "oracle_vo")}
@@ -245,18 +309,21 @@ def plot(board: dict[str, Any], path: Path) -> Path:
         for ref, style in (("straight", ":"), ("oracle_vo", "--")):
             if ref in bounds and ref != e["law"]:
                 ax.plot(x[static], bounds[ref][static], style, color="grey", lw=0.9)
-                ax.plot(x[len(static):], bounds[ref][len(static):], style, color="grey", lw=0.9)
+                ax.plot(x[len(static) :], bounds[ref][len(static) :], style, color="grey", lw=0.9)
         ax.errorbar(x[static], y[static], yerr=err[:, static], marker="o", capsize=2, color="C0")
-        ax.errorbar(x[len(static):], y[len(static):], yerr=err[:, len(static):], marker="s", capsize=2, color="C1")
+        ax.errorbar(x[len(static) :], y[len(static) :], yerr=err[:, len(static) :], marker="s", capsize=2, color="C1")
         ax.set_title(e["law"] + (" (privileged)" if e["privileged"] else ""), fontsize=9)
         ax.set_xticks(x, [b.name.replace("movers: ", "mv ") for b in BINS], rotation=45, ha="right", fontsize=7)
         ax.set_ylim(-5, 105)
-    for ax in axes.flat[len(entries):]:
+    for ax in axes.flat[len(entries) :]:
         ax.set_visible(False)
     for ax in axes[:, 0]:
         ax.set_ylabel("success % (95 % Wilson)")
-    fig.suptitle("Success against difficulty (static: coverage eta; moving: survivability). Dotted: straight, "
-                 "dashed: oracle_vo (privileged)", fontsize=9)
+    fig.suptitle(
+        "Success against difficulty (static: coverage eta; moving: survivability). Dotted: straight, "
+        "dashed: oracle_vo (privileged)",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -264,6 +331,7 @@ def plot(board: dict[str, Any], path: Path) -> Path:
 
 
 # ------------------------------------------------------------------------------------------------- running
+
 
 def run(out: Path, workers: int = 2, laws: Sequence[str] | None = None, progress: bool = True) -> tuple[Path, float]:
     """Fly (or resume) the protocol into `<out>/leaderboard.csv`; (its path, the wall time in s)."""
@@ -296,8 +364,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     p = Parser(prog="python -m tasks.leaderboard", description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, default=Path("logs/leaderboard"),
-                   help="output folder (default logs/leaderboard)")
+    p.add_argument(
+        "--out", type=Path, default=Path("logs/leaderboard"), help="output folder (default logs/leaderboard)"
+    )
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--laws", help="comma-separated laws (default: the protocol's, every registered law)")
     p.add_argument("--results", type=Path, help="build from an existing results CSV flown under the protocol")
@@ -324,8 +393,9 @@ def _main(argv: Sequence[str] | None) -> int:
         table, wall = run(args.out, args.workers, laws)
     board = write(read_table(table), args.out, wall, None if args.results else args.workers)
     print(render(board))
-    print(f"leaderboard: {args.out / 'leaderboard.json'}" + (f" ({wall:.0f} s on {args.workers} workers)" if wall
-                                                               else ""))
+    print(
+        f"leaderboard: {args.out / 'leaderboard.json'}" + (f" ({wall:.0f} s on {args.workers} workers)" if wall else "")
+    )
     return 0
 
 

@@ -16,17 +16,24 @@ from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, Wind
 COURSE_M, SPEED, PERIOD_S = 300.0, 3.0, 0.2
 
 two_obstacles_short = Scenario(
-    name="two_obstacles_short", goal=Goal(position=(COURSE_M, 0.0), radius=5.0), uav=Uav(speed=SPEED),
+    name="two_obstacles_short",
+    goal=Goal(position=(COURSE_M, 0.0), radius=5.0),
+    uav=Uav(speed=SPEED),
     obstacles=(Obstacle(position=(120.0, 6.0), radius=20.0), Obstacle(position=(200.0, -20.0), radius=10.0)),
-    sim=Sim(control_period_s=PERIOD_S, time_limit_s=2.0 * COURSE_M / SPEED))
+    sim=Sim(control_period_s=PERIOD_S, time_limit_s=2.0 * COURSE_M / SPEED),
+)
 
 # Every random source on, so that each reset is a new realisation: Dryden turbulence (sigma 10 % of the airspeed,
 # as two_obstacles_turbulent's 0.1 m/s at 0.9 m/s), bearing and width noise, dropout.
 two_obstacles_short_disturbed = Scenario(
-    name="two_obstacles_short_disturbed", goal=two_obstacles_short.goal, uav=two_obstacles_short.uav,
-    obstacles=two_obstacles_short.obstacles, sim=two_obstacles_short.sim,
+    name="two_obstacles_short_disturbed",
+    goal=two_obstacles_short.goal,
+    uav=two_obstacles_short.uav,
+    obstacles=two_obstacles_short.obstacles,
+    sim=two_obstacles_short.sim,
     wind=Wind(turbulence="custom", sigma_mps=(0.3, 0.3), length_m=(100.0, 100.0)),
-    sensor=SensorSpec(bearing_noise_deg=0.5, width_noise_deg=0.1, dropout_prob=0.05))
+    sensor=SensorSpec(bearing_noise_deg=0.5, width_noise_deg=0.1, dropout_prob=0.05),
+)
 
 LEARNING = (two_obstacles_short, two_obstacles_short_disturbed)
 

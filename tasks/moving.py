@@ -12,7 +12,7 @@ from dataclasses import replace
 from tasks.paper import single_obstacle
 from uav_mj.scenario import Obstacle
 
-SPEED = single_obstacle.uav.speed   # 0.9 m/s
+SPEED = single_obstacle.uav.speed  # 0.9 m/s
 
 
 def _meeting(name: str, at: tuple[float, float], velocity: tuple[float, float], radius: float = 20.0):
@@ -20,12 +20,15 @@ def _meeting(name: str, at: tuple[float, float], velocity: tuple[float, float], 
     (t = at[0] / SPEED). `at` is off the line by the paper's 0.5 m, so that a law meets no exact symmetry."""
     t = at[0] / SPEED
     start = (at[0] - velocity[0] * t, at[1] - velocity[1] * t)
-    return replace(single_obstacle, name=name,
-                   obstacles=(Obstacle(position=start, radius=radius, velocity=velocity, name="mover"),))
+    return replace(
+        single_obstacle,
+        name=name,
+        obstacles=(Obstacle(position=start, radius=radius, velocity=velocity, name="mover"),),
+    )
 
 
-crossing_cylinder = _meeting("crossing_cylinder", (500.0, 0.5), (0.0, 0.3))    # from the south, square crossing
-oncoming_cylinder = _meeting("oncoming_cylinder", (500.0, 0.5), (-0.3, 0.0))   # head-on, closing at 1.2 m/s
+crossing_cylinder = _meeting("crossing_cylinder", (500.0, 0.5), (0.0, 0.3))  # from the south, square crossing
+oncoming_cylinder = _meeting("oncoming_cylinder", (500.0, 0.5), (-0.3, 0.0))  # head-on, closing at 1.2 m/s
 
 GALLERY = (crossing_cylinder, oncoming_cylinder)
 

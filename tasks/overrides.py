@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable
 
 from uav_mj.errors import InputError, ValidationError
 from uav_mj.scenario import TURBULENCE_LEVELS, Scenario
@@ -32,7 +32,9 @@ def _float(flag: str, text: str, whole: str | None = None) -> float:
     try:
         x = float(text)
     except ValueError:
-        raise InputError(f"{flag} {quoted} is invalid: must be {'numbers U,V in m/s' if whole else 'a number'}") from None
+        raise InputError(
+            f"{flag} {quoted} is invalid: must be {'numbers U,V in m/s' if whole else 'a number'}"
+        ) from None
     if not math.isfinite(x):
         raise InputError(f"{flag} {quoted} is invalid: must be finite")
     return x
@@ -50,11 +52,19 @@ def apply(scenario: Scenario, args: argparse.Namespace) -> Scenario:
     if args.turbulence is not None:
         level = args.turbulence
         if level not in CLI_TURBULENCE:
-            raise InputError(f"--turbulence {level!r} is invalid: must be one of: " + ", ".join(CLI_TURBULENCE)
-                             + " (custom sigma and L: use a scenario file)")
+            raise InputError(
+                f"--turbulence {level!r} is invalid: must be one of: "
+                + ", ".join(CLI_TURBULENCE)
+                + " (custom sigma and L: use a scenario file)"
+            )
         # A level replaces any custom sigma/L of the file.
-        edits.append(("--turbulence", level, lambda s: replace(s, wind=replace(
-            s.wind, turbulence=level, sigma_mps=None, length_m=None))))
+        edits.append(
+            (
+                "--turbulence",
+                level,
+                lambda s: replace(s, wind=replace(s.wind, turbulence=level, sigma_mps=None, length_m=None)),
+            )
+        )
     if args.lag is not None:
         lag = _float("--lag", args.lag)
         edits.append(("--lag", args.lag, lambda s: replace(s, actuator=replace(s.actuator, lag_s=lag))))

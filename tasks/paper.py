@@ -12,27 +12,29 @@ from uav_mj.scenario import Goal, Obstacle, Scenario
 
 GOAL = Goal(position=(1000.0, 0.0))
 
-single_obstacle = Scenario(
-    name="single_obstacle", goal=GOAL,
-    obstacles=(Obstacle(position=(500.0, 0.5), radius=20.0),))
+single_obstacle = Scenario(name="single_obstacle", goal=GOAL, obstacles=(Obstacle(position=(500.0, 0.5), radius=20.0),))
 
 two_obstacles = Scenario(
-    name="two_obstacles", goal=GOAL,
-    obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0), Obstacle(position=(600.0, -55.0), radius=10.0)))
+    name="two_obstacles",
+    goal=GOAL,
+    obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0), Obstacle(position=(600.0, -55.0), radius=10.0)),
+)
 
 size_error = Scenario(
-    name="size_error", goal=GOAL,
-    obstacles=(Obstacle(position=(500.0, 0.5), radius=20.0, estimated_radius=5.0),))
+    name="size_error", goal=GOAL, obstacles=(Obstacle(position=(500.0, 0.5), radius=20.0, estimated_radius=5.0),)
+)
 
 SCENARIOS = (single_obstacle, two_obstacles, size_error)
 
 single_obstacle_as_flown = Scenario(
-    name="single_obstacle_as_flown", goal=GOAL,
-    obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0),))
+    name="single_obstacle_as_flown", goal=GOAL, obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0),)
+)
 
 size_error_as_flown = Scenario(
-    name="size_error_as_flown", goal=GOAL,
-    obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0, estimated_radius=5.0),))
+    name="size_error_as_flown",
+    goal=GOAL,
+    obstacles=(Obstacle(position=(400.0, 20.0), radius=20.0, estimated_radius=5.0),),
+)
 
 AS_FLOWN = (single_obstacle_as_flown, two_obstacles, size_error_as_flown)
 
@@ -48,14 +50,19 @@ AS_FLOWN_PARAMS: dict[tuple[str, str], tuple[str, ...]] = {
 PAPER_MIN_DISTANCE_M: dict[tuple[int, str], tuple[float, ...] | None] = {
     (1, "expansion_rate"): (74.1,),
     (2, "expansion_rate"): (76.8, 52.3),
-    (3, "expansion_rate"): (74.1,),   # "no impact ... the same as the one in scenario 1"
+    (3, "expansion_rate"): (74.1,),  # "no impact ... the same as the one in scenario 1"
     (1, "angular_width"): (95.2,),
-    (2, "angular_width"): None,       # "a conservative path around the obstacles", no number
+    (2, "angular_width"): None,  # "a conservative path around the obstacles", no number
     (3, "angular_width"): (112.3,),
 }
 PAPER_MAX_HEADING_DEG = {(1, "expansion_rate"): 15.0}  # "The maximum heading is about 15 degree"
 
 
 # Which of the paper's scenarios (1, 2, 3) each task stands for.
-PAPER_SCENARIO = {"single_obstacle": 1, "two_obstacles": 2, "size_error": 3,
-                  "single_obstacle_as_flown": 1, "size_error_as_flown": 3}
+PAPER_SCENARIO = {
+    "single_obstacle": 1,
+    "two_obstacles": 2,
+    "size_error": 3,
+    "single_obstacle_as_flown": 1,
+    "size_error_as_flown": 3,
+}

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -24,13 +24,20 @@ from uav_mj.errors import InputError
 
 # (figure, task, law): the paper's figure numbers (the text is off by one in places; DESIGN errata).
 FIGURES = (
-    (2, "single_obstacle_as_flown", "expansion_rate"), (3, "two_obstacles", "expansion_rate"),
-    (4, "size_error_as_flown", "expansion_rate"), (5, "single_obstacle_as_flown", "angular_width"),
-    (6, "two_obstacles", "angular_width"), (7, "size_error_as_flown", "angular_width"),
+    (2, "single_obstacle_as_flown", "expansion_rate"),
+    (3, "two_obstacles", "expansion_rate"),
+    (4, "size_error_as_flown", "expansion_rate"),
+    (5, "single_obstacle_as_flown", "angular_width"),
+    (6, "two_obstacles", "angular_width"),
+    (7, "size_error_as_flown", "angular_width"),
 )
 CAPTIONS = {
-    2: "Avoid a single obstacle", 3: "Path through two obstacles", 4: "Obstacle with size estimation error",
-    5: "Single obstacle, angular width", 6: "Two obstacles, angular width", 7: "Size estimation error, angular width",
+    2: "Avoid a single obstacle",
+    3: "Path through two obstacles",
+    4: "Obstacle with size estimation error",
+    5: "Single obstacle, angular width",
+    6: "Two obstacles, angular width",
+    7: "Size estimation error, angular width",
 }
 
 
@@ -78,24 +85,29 @@ def plot_figure(number: int, record, law: str, path: Path) -> Path:
         k = int(np.argmin(np.hypot(*(record.xy - np.asarray(o.position)).T)))
         ax.add_patch(plt.Circle(record.xy[k], s.uav.safety_radius, color="g", fill=False, lw=1.0))
         ax.plot(*zip(record.xy[k], o.position), color="k", lw=0.6, ls=":")
-        ax.annotate(f"{om.min_distance_m:.1f} m", record.xy[k], xytext=(6, 8), textcoords="offset points",
-                    fontsize=9)
+        ax.annotate(f"{om.min_distance_m:.1f} m", record.xy[k], xytext=(6, 8), textcoords="offset points", fontsize=9)
     ax.plot(*s.uav.start, "ko", ms=4)
     ax.plot(*s.goal.position, "b*", ms=10, label="goal")
     ax.set_aspect("equal")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.set_title(f"Fig. {number}(a) {CAPTIONS[number]}: {m.outcome}")
-    ax.legend(loc="best", fontsize=8)   # never over the goal or the path
+    ax.legend(loc="best", fontsize=8)  # never over the goal or the path
     top = fig.add_subplot(2, 2, 2)
     top.plot(record.time, np.degrees(record.heading), color="m")
     top.set_ylabel("heading (deg)")
     top.set_title(f"Fig. {number}(b) heading and expansion rate")
     bottom = fig.add_subplot(2, 2, 4, sharex=top)
     for i, name in enumerate(record.obstacle_names):
-        line, = bottom.plot(record.time, np.degrees(record.width_rate[:, i]), lw=1.0, label=f"{name} (estimate)")
-        bottom.plot(record.time, np.degrees(record.true_width_rate[:, i]), lw=0.8, ls="--", color=line.get_color(),
-                    label=f"{name} (truth)")
+        (line,) = bottom.plot(record.time, np.degrees(record.width_rate[:, i]), lw=1.0, label=f"{name} (estimate)")
+        bottom.plot(
+            record.time,
+            np.degrees(record.true_width_rate[:, i]),
+            lw=0.8,
+            ls="--",
+            color=line.get_color(),
+            label=f"{name} (truth)",
+        )
     bottom.set_ylabel("expansion rate (deg/s)")
     bottom.set_xlabel("time (s)")
     bottom.legend(fontsize=7)
@@ -108,7 +120,7 @@ def plot_rates(series: dict, path: Path, xlabel: str, title: str, categorical: b
     laws = sorted(series)
     for j, law in enumerate(laws):
         pts = series[law]
-        shift = j - (len(laws) - 1) / 2          # dodge the laws sideways so equal rates stay visible
+        shift = j - (len(laws) - 1) / 2  # dodge the laws sideways so equal rates stay visible
         if categorical:
             xs = np.arange(len(pts)) + shift * 0.08
         else:
@@ -156,10 +168,22 @@ def plot_check(checks: list, path: Path) -> Path:
     for j, c in enumerate(checks):
         x = np.array([p.x for p in c.points])
         y = np.array([p.observed.estimate for p in c.points])
-        err = np.array([[p.observed.estimate - p.observed.low for p in c.points],
-                        [p.observed.high - p.observed.estimate for p in c.points]])
-        ax.errorbar(x, y, yerr=err, fmt="o", ms=4, capsize=3, color=f"C{j}",
-                    label=f"Monte Carlo{f' ({c.series})' if c.series else ''}, 95 % interval")
+        err = np.array(
+            [
+                [p.observed.estimate - p.observed.low for p in c.points],
+                [p.observed.high - p.observed.estimate for p in c.points],
+            ]
+        )
+        ax.errorbar(
+            x,
+            y,
+            yerr=err,
+            fmt="o",
+            ms=4,
+            capsize=3,
+            color=f"C{j}",
+            label=f"Monte Carlo{f' ({c.series})' if c.series else ''}, 95 % interval",
+        )
     if first.name == "optical":
         ax.set_xscale("log")
     ax.set_xlabel(first.xlabel)
@@ -173,30 +197,45 @@ def checks_section(out: Path, sizes: dict[str, int] | None = None) -> list[str]:
     from tasks.checks import run_all
 
     checks = run_all(sizes, progress=True)
-    lines = ["## Closed-form checks", "",
-             "The harness against theory (tasks/checks.py, derivations in docs/difficulty.md): each point a seeded "
-             "Monte Carlo with its 95 % interval, the line the formula.", ""]
+    lines = [
+        "## Closed-form checks",
+        "",
+        "The harness against theory (tasks/checks.py, derivations in docs/difficulty.md): each point a seeded "
+        "Monte Carlo with its 95 % interval, the line the formula.",
+        "",
+    ]
     groups: dict[str, list] = {}
     for c in checks:
         groups.setdefault(c.name, []).append(c)
     for name, group in groups.items():
         png = plot_check(group, out / f"check_{name}.png")
-        if name == "optical":   # exact widths: the intervals are tiny, the estimators' lag is what shows
-            worst = {c.series: max((abs(p.observed.estimate - p.expected) for p in c.points if p.x <= 0.1),
-                                   default=float("nan")) for c in group}
-            verdict = "Largest departure from the formula below 0.1 rad: " + ", ".join(
-                f"{k} {v:.1e}" for k, v in worst.items()) + "."
+        if name == "optical":  # exact widths: the intervals are tiny, the estimators' lag is what shows
+            worst = {
+                c.series: max(
+                    (abs(p.observed.estimate - p.expected) for p in c.points if p.x <= 0.1), default=float("nan")
+                )
+                for c in group
+            }
+            verdict = (
+                "Largest departure from the formula below 0.1 rad: "
+                + ", ".join(f"{k} {v:.1e}" for k, v in worst.items())
+                + "."
+            )
         else:
-            verdict = (f"The formula lies inside {sum(p.covered for c in group for p in c.points)} of "
-                       f"{sum(len(c.points) for c in group)} intervals.")
+            verdict = (
+                f"The formula lies inside {sum(p.covered for c in group for p in c.points)} of "
+                f"{sum(len(c.points) for c in group)} intervals."
+            )
         lines += [f"### {group[0].title}", "", f"![{name}]({png.name})", "", f"{group[0].note}. {verdict}", ""]
     return lines
 
 
-DIFFICULTY_AXES = (("scene.coverage", "static", "coverage eta = lambda pi A^2", False),
-                   ("scene.free_path_ratio", "static", "mean free path / minimum turn radius", True),
-                   ("scene.traversability", "static", "traversability (AvoidBench)", False),
-                   ("scene.survivability_s", "moving", "survivability (s)", False))
+DIFFICULTY_AXES = (
+    ("scene.coverage", "static", "coverage eta = lambda pi A^2", False),
+    ("scene.free_path_ratio", "static", "mean free path / minimum turn radius", True),
+    ("scene.traversability", "static", "traversability (AvoidBench)", False),
+    ("scene.survivability_s", "moving", "survivability (s)", False),
+)
 
 
 def plot_difficulty(rows: list[dict[str, str]], path: Path) -> Path:
@@ -218,7 +257,7 @@ def plot_difficulty(rows: list[dict[str, str]], path: Path) -> Path:
             continue
         values = np.array([_num(r[column]) for r in sel])
         edges = np.unique(np.quantile(values, np.linspace(0, 1, 6)))
-        for j, law in enumerate(laws):
+        for law in laws:
             mine = [(v, r) for v, r in zip(values, sel) if r["law"] == law]
             xs, ys, lo, hi = [], [], [], []
             for a, b in zip(edges[:-1], edges[1:]):
@@ -258,18 +297,32 @@ def leaderboard_section(out: Path, workers: int, results: Path | None = None) ->
     rows = read_table(results)
     board = leaderboard.write(rows, where, wall, workers if wall is not None else None)
     png = plot_difficulty(rows, out / "leaderboard_difficulty.png")
-    timing = (f" It took {wall:.0f} s on {workers} worker(s) here (the batched engine; a rerun resumes the table)."
-              if wall is not None else "")
+    timing = (
+        f" It took {wall:.0f} s on {workers} worker(s) here (the batched engine; a rerun resumes the table)."
+        if wall is not None
+        else ""
+    )
     wins = leaderboard.winners(board)
-    lines = ["## Leaderboard", "",
-             f"Protocol `{leaderboard.SCHEMA}` (docs/leaderboard.md): tasks/campaigns/leaderboard.toml — "
-             f"{len({r['id'] for r in rows})} episodes, every law on the same maps — binned by scene difficulty "
-             f"(tasks/leaderboard.py BINS).{timing} Results: [leaderboard.json](leaderboard/leaderboard.json) "
-             "(docs/leaderboard.schema.json). oracle_vo is privileged (true ranges and velocities): an upper bound, "
-             "not a vision law.", "", leaderboard.render(board), "",
-             "Best non-privileged law per bin: " + "; ".join(f"{b}: {', '.join(w) or '-'}" for b, w in wins.items())
-             + ".", "", f"![leaderboard](leaderboard/leaderboard.png)", "",
-             "### Success against scene difficulty", "", f"![difficulty]({png.name})", ""]
+    lines = [
+        "## Leaderboard",
+        "",
+        f"Protocol `{leaderboard.SCHEMA}` (docs/leaderboard.md): tasks/campaigns/leaderboard.toml — "
+        f"{len({r['id'] for r in rows})} episodes, every law on the same maps — binned by scene difficulty "
+        f"(tasks/leaderboard.py BINS).{timing} Results: [leaderboard.json](leaderboard/leaderboard.json) "
+        "(docs/leaderboard.schema.json). oracle_vo is privileged (true ranges and velocities): an upper bound, "
+        "not a vision law.",
+        "",
+        leaderboard.render(board),
+        "",
+        "Best non-privileged law per bin: " + "; ".join(f"{b}: {', '.join(w) or '-'}" for b, w in wins.items()) + ".",
+        "",
+        "![leaderboard](leaderboard/leaderboard.png)",
+        "",
+        "### Success against scene difficulty",
+        "",
+        f"![difficulty]({png.name})",
+        "",
+    ]
     return lines
 
 
@@ -284,18 +337,23 @@ def campaign_section(results: Path, out: Path) -> list[str]:
     if density:
         nominal = next((n for n in ("nominal", "calm") if n in levels), levels[0])
         series = rate_series(density, "gen.density_per_km2", where={"level": nominal})
-        png = plot_rates(series, out / "success_vs_density.png", "obstacle density (1/km^2)",
-                         f"random_field, level {nominal}")
+        png = plot_rates(
+            series, out / "success_vs_density.png", "obstacle density (1/km^2)", f"random_field, level {nominal}"
+        )
         lines += [f"![success vs density]({png.name})", ""]
     if len(levels) > 1:
         series = rate_series(rows, "level")
-        png = plot_rates(series, out / "success_vs_level.png", "disturbance level", "all generators",
-                         categorical=True)
+        png = plot_rates(series, out / "success_vs_level.png", "disturbance level", "all generators", categorical=True)
         lines += [f"![success vs level]({png.name})", ""]
     if len({r["generator"] for r in rows}) > 1:
         series = rate_series(rows, "generator")
-        png = plot_rates(series, out / "success_vs_generator.png", "scenario family (generator label)",
-                         "all levels", categorical=True)
+        png = plot_rates(
+            series,
+            out / "success_vs_generator.png",
+            "scenario family (generator label)",
+            "all levels",
+            categorical=True,
+        )
         lines += [f"![success vs generator]({png.name})", ""]
     png = plot_clearance(rows, out / "clearance.png")
     lines += [f"![minimum clearance]({png.name})", ""]
@@ -308,7 +366,7 @@ def campaign_section(results: Path, out: Path) -> list[str]:
 
 CAMPAIGNS_DIR = Path(__file__).resolve().parent / "campaigns"
 FIXED_WING_CAMPAIGNS = (CAMPAIGNS_DIR / "fixed_wing_paper.toml", CAMPAIGNS_DIR / "fixed_wing_field.toml")
-FIXED_WING_TAU_S, FIXED_WING_BANK_DEG = 0.5, 30.0   # the sweeps' fixed point: each sweep holds the other here
+FIXED_WING_TAU_S, FIXED_WING_BANK_DEG = 0.5, 30.0  # the sweeps' fixed point: each sweep holds the other here
 
 
 def vehicle_of(row: dict[str, str]) -> tuple[str, float | None, float | None, bool]:
@@ -319,8 +377,12 @@ def vehicle_of(row: dict[str, str]) -> tuple[str, float | None, float | None, bo
     if row.get("dist.uav.model", "") != "fixed_wing":
         return "unicycle", None, None, True
     tau, bank = _num(row.get("dist.uav.roll_time_constant_s", "")), _num(row.get("dist.uav.max_bank_deg", ""))
-    return ("fixed_wing", FIXED_WING_ROLL_TIME_CONSTANT_S if math.isnan(tau) else tau,
-            FIXED_WING_BANK_DEG if math.isnan(bank) else bank, row.get("dist.sensor.roll_compensation", "") != "false")
+    return (
+        "fixed_wing",
+        FIXED_WING_ROLL_TIME_CONSTANT_S if math.isnan(tau) else tau,
+        FIXED_WING_BANK_DEG if math.isnan(bank) else bank,
+        row.get("dist.sensor.roll_compensation", "") != "false",
+    )
 
 
 def fixed_wing_cells(rows: list[dict[str, str]]) -> dict[tuple, dict[str, float]]:
@@ -338,12 +400,17 @@ def fixed_wing_cells(rows: list[dict[str, str]]) -> dict[tuple, dict[str, float]
         finite = clearance[np.isfinite(clearance)]
         bank = np.array([_num(r.get("vehicle.peak_bank_deg", "")) for r in rs])
         bank = bank[np.isfinite(bank)]
-        cells[key] = {"n": len(rs), "success": iv.estimate, "low": iv.low, "high": iv.high,
-                      "peak_bank": float(np.median(bank)) if bank.size else math.nan,
-                      "max_bank": float(bank.max()) if bank.size else math.nan,
-                      "collision": float(np.mean([r["collision"] == "true" for r in rs])),
-                      "clearance": float(finite.mean()) if finite.size else math.nan,
-                      "worst_clearance": float(finite.min()) if finite.size else math.nan}
+        cells[key] = {
+            "n": len(rs),
+            "success": iv.estimate,
+            "low": iv.low,
+            "high": iv.high,
+            "peak_bank": float(np.median(bank)) if bank.size else math.nan,
+            "max_bank": float(bank.max()) if bank.size else math.nan,
+            "collision": float(np.mean([r["collision"] == "true" for r in rs])),
+            "clearance": float(finite.mean()) if finite.size else math.nan,
+            "worst_clearance": float(finite.min()) if finite.size else math.nan,
+        }
     return cells
 
 
@@ -374,9 +441,16 @@ def plot_fixed_wing(families: dict[str, list[dict[str, str]]], sweep: str, path:
                 keep = [i for i, v in enumerate(ys) if v is not None]
                 for row, metric in ((0, "success"), (1, "clearance")):
                     values = np.array([ys[i][metric] for i in keep]) * (100.0 if metric == "success" else 1.0)
-                    axes[row, col].plot(positions[keep] + 0.04 * (j - len(laws) / 2), values, style, marker=marker,
-                                        ms=4, lw=1.1, color=colour,
-                                        label=f"{law}{'' if comp else ' (naive)'}" if row == 0 else None)
+                    axes[row, col].plot(
+                        positions[keep] + 0.04 * (j - len(laws) / 2),
+                        values,
+                        style,
+                        marker=marker,
+                        ms=4,
+                        lw=1.1,
+                        color=colour,
+                        label=f"{law}{'' if comp else ' (naive)'}" if row == 0 else None,
+                    )
         for row, ylabel in ((0, "success rate (%)"), (1, "mean min clearance to a surface (m)")):
             ax = axes[row, col]
             ax.set_xticks(positions, ["unicycle"] + [f"{x:g}" for x in xs])
@@ -397,8 +471,11 @@ def plot_fixed_wing(families: dict[str, list[dict[str, str]]], sweep: str, path:
 def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
     """Per family and law: the unicycle, the fixed wing at its defaults (tau 0.5 s, 30 deg) with and without roll
     compensation, and the worst fixed-wing level: success and mean minimum clearance."""
-    lines = ["| family | law | unicycle | fixed wing, compensated | fixed wing, naive | worst fixed-wing level | "
-             "peak bank, median / max (deg) |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| family | law | unicycle | fixed wing, compensated | fixed wing, naive | worst fixed-wing level | "
+        "peak bank, median / max (deg) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     fmt = lambda c: "—" if c is None else f"{100 * c['success']:.0f} % · {c['clearance']:.1f} m"  # noqa: E731
     for family, rows in families.items():
         cells = fixed_wing_cells(rows)
@@ -408,11 +485,20 @@ def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
             off = cells.get((law, "fixed_wing", FIXED_WING_TAU_S, FIXED_WING_BANK_DEG, False))
             fw = [(k, v) for k, v in cells.items() if k[0] == law and k[1] == "fixed_wing"]
             worst = min(fw, key=lambda kv: (kv[1]["success"], kv[1]["clearance"]), default=None)
-            where = "—" if worst is None else (f"{fmt(worst[1])} (τ {worst[0][2]:g} s, {worst[0][3]:g}°, "
-                                               f"{'compensated' if worst[0][4] else 'naive'})")
+            where = (
+                "—"
+                if worst is None
+                else (
+                    f"{fmt(worst[1])} (τ {worst[0][2]:g} s, {worst[0][3]:g}°, "
+                    f"{'compensated' if worst[0][4] else 'naive'})"
+                )
+            )
             banks = [v["peak_bank"] for _, v in fw]
-            peak = (f"{np.nanmedian(banks):.1f} / {np.nanmax([v['max_bank'] for _, v in fw]):.1f}"
-                    if fw and np.isfinite(banks).any() else "—")
+            peak = (
+                f"{np.nanmedian(banks):.1f} / {np.nanmax([v['max_bank'] for _, v in fw]):.1f}"
+                if fw and np.isfinite(banks).any()
+                else "—"
+            )
             lines.append(f"| {family} | {law} | {fmt(uni)} | {fmt(on)} | {fmt(off)} | {where} | {peak} |")
     return lines
 
@@ -441,14 +527,22 @@ def fixed_wing_section(results: Sequence[Path], out: Path) -> list[str]:
     tau_png = plot_fixed_wing(families, "tau", out / "fixed_wing_roll_time_constant.png")
     bank_png = plot_fixed_wing(families, "bank", out / "fixed_wing_bank_limit.png")
     n = sum(len(rows) for rows in families.values())
-    return ["## The fixed wing", "",
-            f"A fixed wing that turns by banking (docs/fixed_wing.md) against the paper's unicycle: {n} episodes, "
-            "every law, the roll time constant swept at a 30° bank limit and the bank limit at τ = 0.5 s, the "
-            "rolled camera read with roll compensation (solid) and naively (dashed). Cells: success rate and mean "
-            "minimum surface clearance; peak bank: the median of the levels' median peak banks, and the largest "
-            "peak bank of any episode.", "",
-            f"![roll time constant]({tau_png.name})", "", f"![bank limit]({bank_png.name})", "",
-            *fixed_wing_table(families), ""]
+    return [
+        "## The fixed wing",
+        "",
+        f"A fixed wing that turns by banking (docs/fixed_wing.md) against the paper's unicycle: {n} episodes, "
+        "every law, the roll time constant swept at a 30° bank limit and the bank limit at τ = 0.5 s, the "
+        "rolled camera read with roll compensation (solid) and naively (dashed). Cells: success rate and mean "
+        "minimum surface clearance; peak bank: the median of the levels' median peak banks, and the largest "
+        "peak bank of any episode.",
+        "",
+        f"![roll time constant]({tau_png.name})",
+        "",
+        f"![bank limit]({bank_png.name})",
+        "",
+        *fixed_wing_table(families),
+        "",
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -462,16 +556,28 @@ def _main(argv: Sequence[str] | None) -> int:
     source.add_argument("--results", type=Path, help="an existing campaign results CSV")
     source.add_argument("--campaign", type=Path, help="campaign TOML to run or resume (default: the default one)")
     p.add_argument("--workers", type=int, default=2, help="workers for the campaign (default 2)")
-    p.add_argument("--no-campaign", action="store_true", help="no default campaign (figures, tables, checks and "
-                                                              "the leaderboard still run)")
+    p.add_argument(
+        "--no-campaign",
+        action="store_true",
+        help="no default campaign (figures, tables, checks and the leaderboard still run)",
+    )
     p.add_argument("--no-checks", action="store_true", help="skip the closed-form checks")
     p.add_argument("--no-leaderboard", action="store_true", help="skip the leaderboard")
-    p.add_argument("--leaderboard-results", type=Path, metavar="CSV",
-                   help="build the leaderboard from this results table (flown under the protocol) instead")
+    p.add_argument(
+        "--leaderboard-results",
+        type=Path,
+        metavar="CSV",
+        help="build the leaderboard from this results table (flown under the protocol) instead",
+    )
     p.add_argument("--no-fixed-wing", action="store_true", help="skip the fixed-wing study")
-    p.add_argument("--fixed-wing-results", type=Path, nargs="+", metavar="CSV",
-                   help="build the fixed-wing study from these results tables (tasks/campaigns/fixed_wing_*.toml "
-                        "flown) instead of running (or resuming) its campaigns into <out>/fixed_wing/")
+    p.add_argument(
+        "--fixed-wing-results",
+        type=Path,
+        nargs="+",
+        metavar="CSV",
+        help="build the fixed-wing study from these results tables (tasks/campaigns/fixed_wing_*.toml "
+        "flown) instead of running (or resuming) its campaigns into <out>/fixed_wing/",
+    )
     args = p.parse_args(argv)
     for path in args.fixed_wing_results or ():
         if not path.is_file():
@@ -497,18 +603,32 @@ def _main(argv: Sequence[str] | None) -> int:
     from tasks.paper import AS_FLOWN, AS_FLOWN_PARAMS, SCENARIOS
     from tasks.paper_table import measure, render
 
-    lines = ["# uav-mj reproduction report", "",
-             "Lei et al., expansion-rate collision avoidance: the paper's figures regenerated (as flown, see docs/paper.md"
-             "), the paper-versus-measured table, the harness checked against closed forms, the "
-             "leaderboard of every law (the paper's three and five baselines) by scene difficulty, and a Monte "
-             "Carlo campaign.", "",
-             "## Figures 2-7", ""]
+    lines = [
+        "# uav-mj reproduction report",
+        "",
+        "Lei et al., expansion-rate collision avoidance: the paper's figures regenerated (as flown, see docs/paper.md"
+        "), the paper-versus-measured table, the harness checked against closed forms, the "
+        "leaderboard of every law (the paper's three and five baselines) by scene difficulty, and a Monte "
+        "Carlo campaign.",
+        "",
+        "## Figures 2-7",
+        "",
+    ]
     for number, task, law in FIGURES:
         png = plot_figure(number, fly_figure(task, law), law, out / f"fig{number}.png")
         lines += [f"### Fig. {number}: {CAPTIONS[number]} ({task}, {law})", "", f"![Fig. {number}]({png.name})", ""]
-    lines += ["## Paper versus measured", "", "As stated in the text:", "",
-              render(measure(SCENARIOS, {}), markdown=True), "", "As flown (reconstruction):", "",
-              render(measure(AS_FLOWN, AS_FLOWN_PARAMS), markdown=True), ""]
+    lines += [
+        "## Paper versus measured",
+        "",
+        "As stated in the text:",
+        "",
+        render(measure(SCENARIOS, {}), markdown=True),
+        "",
+        "As flown (reconstruction):",
+        "",
+        render(measure(AS_FLOWN, AS_FLOWN_PARAMS), markdown=True),
+        "",
+    ]
     if not args.no_checks:
         lines += checks_section(out)
     if not args.no_leaderboard:

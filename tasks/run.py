@@ -13,26 +13,28 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from dataclasses import fields, replace
 import sys
-from datetime import datetime, timezone
+from collections.abc import Iterable, Sequence
+from dataclasses import fields, replace
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
-from controllers.registry import (DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, parse_params)
+from controllers.registry import DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, parse_params
 from tasks import disturbed, fixed_wing, moving, overrides
-from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from tasks.cli import Parser, check_writable_dir, guarded
+from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
-from uav_mj.sensing.estimators import ESTIMATORS
 from uav_mj.outputs.metrics import NEAR_MISS_M, listed
-from uav_mj.params import as_dict, listing as params_listing
+from uav_mj.params import as_dict
+from uav_mj.params import listing as params_listing
 from uav_mj.scenario import SENSOR_MODES, Scenario, load_scenario
+from uav_mj.sensing.estimators import ESTIMATORS
 
-RECORD_RATE_HZ = 2.0   # uav_mj.outputs.rrd.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
+RECORD_RATE_HZ = 2.0  # uav_mj.outputs.rrd.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
 
 DEFAULT_OUT = Path("logs")
-LIVE_TIMEOUT_S = 3.0        # uav_mj.outputs.rrd.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
+LIVE_TIMEOUT_S = 3.0  # uav_mj.outputs.rrd.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
 # rerun reads RUST_LOG once, on import: its gRPC client would log every failed send, where the live stream reports
 # one warning line itself.
 LIVE_RUST_LOG = "warn,re_grpc_client=off,re_sdk::recording_stream=off"
@@ -43,40 +45,69 @@ def build_parser() -> argparse.ArgumentParser:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--task", help="a named task (see --list)")
     source.add_argument("--scenario", type=Path, help="a scenario TOML file")
-    p.add_argument("--controller", default=DEFAULT_LAW,
-                   help=f"steering law (default {DEFAULT_LAW}; see --list), 'all', or a comma-separated list: "
-                        "each flown on the same scenario and seed, compared in one recording")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a law parameter (repeatable)")
+    p.add_argument(
+        "--controller",
+        default=DEFAULT_LAW,
+        help=f"steering law (default {DEFAULT_LAW}; see --list), 'all', or a comma-separated list: "
+        "each flown on the same scenario and seed, compared in one recording",
+    )
+    p.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="override a law parameter (repeatable)"
+    )
     camera = p.add_argument_group("camera (override the scenario's [sensor] keys)")
     camera.add_argument("--sensor", choices=SENSOR_MODES, help="geometric (exact widths) or rendered (cubemap images)")
-    camera.add_argument("--resolution", type=int, metavar="PX",
-                        help="rendered: pixels per cubemap face side (the geometric camera ignores it, with a warning)")
+    camera.add_argument(
+        "--resolution",
+        type=int,
+        metavar="PX",
+        help="rendered: pixels per cubemap face side (the geometric camera ignores it, with a warning)",
+    )
     camera.add_argument("--sensor-rate", type=float, metavar="HZ", help="camera frames per second")
     camera.add_argument("--estimator", choices=ESTIMATORS, help="expansion-rate estimator")
-    camera.add_argument("--roll-compensation", choices=("on", "off"),
-                        help="a fixed wing's rolled camera: read along the world horizon with the known bank (on) or "
-                             "the rolled image row as if level (off); docs/fixed_wing.md")
+    camera.add_argument(
+        "--roll-compensation",
+        choices=("on", "off"),
+        help="a fixed wing's rolled camera: read along the world horizon with the known bank (on) or "
+        "the rolled image row as if level (off); docs/fixed_wing.md",
+    )
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default logs/)")
     p.add_argument("--summary", type=Path, help="summary JSON path (default: beside the recording in --out)")
     p.add_argument("--no-record", action="store_true", help="write no .rrd recording")
-    p.add_argument("--record-rate", metavar="HZ", default=None,
-                   help=f"rate of the recording's smooth series and map (default {RECORD_RATE_HZ:g} Hz; estimates "
-                        "keep every camera frame), or 'full' for every control step")
+    p.add_argument(
+        "--record-rate",
+        metavar="HZ",
+        default=None,
+        help=f"rate of the recording's smooth series and map (default {RECORD_RATE_HZ:g} Hz; estimates "
+        "keep every camera frame), or 'full' for every control step",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar (several controllers)")
-    p.add_argument("--near-miss-m", type=float, default=NEAR_MISS_M, metavar="M",
-                   help=f"near-miss threshold on the surface clearance (default {NEAR_MISS_M:g} m; docs/metrics.md)")
+    p.add_argument(
+        "--near-miss-m",
+        type=float,
+        default=NEAR_MISS_M,
+        metavar="M",
+        help=f"near-miss threshold on the surface clearance (default {NEAR_MISS_M:g} m; docs/metrics.md)",
+    )
     live = p.add_mutually_exclusive_group()
-    live.add_argument("--spawn", action="store_true",
-                      help="also stream live to a newly spawned Rerun viewer (it needs a display)")
-    live.add_argument("--connect", metavar="ADDR",
-                      help="also stream live to a running Rerun viewer at ADDR, of the form "
-                           "rerun+http://HOST:PORT/proxy (a viewer started as `rerun` listens at "
-                           "rerun+http://127.0.0.1:9876/proxy)")
-    p.add_argument("--live-timeout", type=float, default=LIVE_TIMEOUT_S, metavar="S",
-                   help=f"live streaming waits at most S seconds to connect and S to finish (default "
-                        f"{LIVE_TIMEOUT_S:g}); a viewer that is missing or does not answer gives one warning, and "
-                        "the run goes on")
+    live.add_argument(
+        "--spawn", action="store_true", help="also stream live to a newly spawned Rerun viewer (it needs a display)"
+    )
+    live.add_argument(
+        "--connect",
+        metavar="ADDR",
+        help="also stream live to a running Rerun viewer at ADDR, of the form "
+        "rerun+http://HOST:PORT/proxy (a viewer started as `rerun` listens at "
+        "rerun+http://127.0.0.1:9876/proxy)",
+    )
+    p.add_argument(
+        "--live-timeout",
+        type=float,
+        default=LIVE_TIMEOUT_S,
+        metavar="S",
+        help=f"live streaming waits at most S seconds to connect and S to finish (default "
+        f"{LIVE_TIMEOUT_S:g}); a viewer that is missing or does not answer gives one warning, and "
+        "the run goes on",
+    )
     overrides.add_arguments(p)
     p.add_argument("--list", action="store_true", help="list tasks, controllers and their parameters, then exit")
     return p
@@ -92,7 +123,9 @@ def listing() -> str:
     lines = rows("tasks:", TASKS)
     lines += rows("disturbance gallery (tasks too):", [s.name for s in disturbed.GALLERY])
     lines += rows("moving cylinders (tasks too; docs/moving.md):", [s.name for s in moving.GALLERY])
-    lines += rows("the fixed wing and the forest (tasks too; docs/fixed_wing.md):", [s.name for s in fixed_wing.GALLERY])
+    lines += rows(
+        "the fixed wing and the forest (tasks too; docs/fixed_wing.md):", [s.name for s in fixed_wing.GALLERY]
+    )
     lines += rows("short tasks for learning (tasks too; docs/rl.md):", LEARNING)
     lines.append("controllers (parameters: name = default [unit] meaning):")
     for law in LAWS.values():
@@ -127,40 +160,55 @@ def _resolve(args: argparse.Namespace) -> tuple[Scenario, str]:
 
 def _with_camera(scenario: Scenario, args: argparse.Namespace) -> Scenario:
     compensation = None if args.roll_compensation is None else args.roll_compensation == "on"
-    overrides = {key: value for key, value in (("mode", args.sensor), ("resolution", args.resolution),
-                                               ("rate_hz", args.sensor_rate), ("estimator", args.estimator),
-                                               ("roll_compensation", compensation))
-                 if value is not None}
+    overrides = {
+        key: value
+        for key, value in (
+            ("mode", args.sensor),
+            ("resolution", args.resolution),
+            ("rate_hz", args.sensor_rate),
+            ("estimator", args.estimator),
+            ("roll_compensation", compensation),
+        )
+        if value is not None
+    }
     return replace(scenario, sensor=replace(scenario.sensor, **overrides)) if overrides else scenario
 
 
 def human_summary(data: dict) -> str:
     name = data["controller"] + (" (privileged)" if data.get("privileged") else "")
-    lines = [f"{data['task']} / {name}: {data['outcome']} after {data['time_s']:.1f} s, "
-             f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"]
+    lines = [
+        f"{data['task']} / {name}: {data['outcome']} after {data['time_s']:.1f} s, "
+        f"path {data['path_length_m']:.1f} m, max heading deviation {data['max_heading_deviation_deg']:.1f} deg"
+    ]
     c = data["sensor"]
-    camera = (f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric")
-    lines.append(f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}"
-                 + (f", roll compensation {'on' if c['roll_compensation'] else 'off'}"
-                    if "roll_compensation" in c else ""))
+    camera = f"rendered {c['resolution_px']} px x {c['faces']} faces" if c["mode"] == "rendered" else "geometric"
+    lines.append(
+        f"  camera: {camera} at {c['rate_hz']:g} Hz, estimator {c['estimator']}"
+        + (f", roll compensation {'on' if c['roll_compensation'] else 'off'}" if "roll_compensation" in c else "")
+    )
     v = data.get("vehicle")
     if v:
-        lines.append(f"  vehicle: {v['model']}, bank limit {v['max_bank_deg']:g} deg, roll time constant "
-                     f"{v['roll_time_constant_s']:g} s, roll rate limit {v['max_roll_rate_deg_s']:g} deg/s; peak bank "
-                     f"{v['peak_bank_deg']:.2f} deg, roll rate {v['peak_roll_rate_deg_s']:.2f} deg/s, turn rate "
-                     f"{v['peak_turn_rate_deg_s']:.2f} deg/s; {v['time_at_bank_limit_s']:.1f} s at the bank limit")
+        lines.append(
+            f"  vehicle: {v['model']}, bank limit {v['max_bank_deg']:g} deg, roll time constant "
+            f"{v['roll_time_constant_s']:g} s, roll rate limit {v['max_roll_rate_deg_s']:g} deg/s; peak bank "
+            f"{v['peak_bank_deg']:.2f} deg, roll rate {v['peak_roll_rate_deg_s']:.2f} deg/s, turn rate "
+            f"{v['peak_turn_rate_deg_s']:.2f} deg/s; {v['time_at_bank_limit_s']:.1f} s at the bank limit"
+        )
     obstacles = data["obstacles"]
     named = listed([o["min_clearance_m"] for o in obstacles])
     if len(named) < len(obstacles):
         lines.append(f"  the {len(named)} closest of {len(obstacles)} obstacles:")
     for o in (obstacles[i] for i in named):
-        lines.append(f"  {o['name']}: min distance {o['min_distance_m']:.2f} m "
-                     f"(surface clearance {o['min_clearance_m']:.2f} m)")
+        lines.append(
+            f"  {o['name']}: min distance {o['min_distance_m']:.2f} m (surface clearance {o['min_clearance_m']:.2f} m)"
+        )
         p = o["perception"]
         if c["mode"] == "rendered" and p["frames"]:
-            lines.append(f"    perception: width {p['width_bias_deg']:+.3f} +- {p['width_std_deg']:.3f} deg, "
-                         f"bearing {p['bearing_bias_deg']:+.3f} +- {p['bearing_std_deg']:.3f} deg, "
-                         f"expansion rate RMSE {p['expansion_rate_rmse_deg_s']:.4f} deg/s")
+            lines.append(
+                f"    perception: width {p['width_bias_deg']:+.3f} +- {p['width_std_deg']:.3f} deg, "
+                f"bearing {p['bearing_bias_deg']:+.3f} +- {p['bearing_std_deg']:.3f} deg, "
+                f"expansion rate RMSE {p['expansion_rate_rmse_deg_s']:.4f} deg/s"
+            )
     if len(named) < len(obstacles):
         lines.append(f"  … and {len(obstacles) - len(named)} more (every obstacle is in the summary JSON)")
     lines.append("  safety radius violated" if data["safety_violated"] else "  safety radius kept")
@@ -175,8 +223,10 @@ def parse_controllers(text: str) -> list[Law]:
         return list(LAWS.values())
     names = [n.strip() for n in text.split(",")]
     if len(names) > 1 and (not all(names) or len(set(names)) != len(names)):
-        raise InputError(f"--controller {text!r} is invalid: must be 'all', one of {', '.join(LAWS)}, or a "
-                         "comma-separated list of distinct ones")
+        raise InputError(
+            f"--controller {text!r} is invalid: must be 'all', one of {', '.join(LAWS)}, or a "
+            "comma-separated list of distinct ones"
+        )
     return [get_law(n) for n in names]
 
 
@@ -188,9 +238,11 @@ def params_for(laws: Sequence[Law], assignments: Sequence[str]) -> list[Any]:
     for item in assignments:
         name = item.partition("=")[0].strip()
         takers = [j for j, law in enumerate(laws) if name in {f.name for f in fields(law.Params)}]
-        if not takers:   # let the first law report it: malformed or unknown, in the usual words
+        if not takers:  # let the first law report it: malformed or unknown, in the usual words
             parse_params(laws[0], [item])
-            raise ValidationError(f"param.{name}", item, "a parameter of none of " + ", ".join(l.name for l in laws))
+            raise ValidationError(
+                f"param.{name}", item, "a parameter of none of " + ", ".join(law.name for law in laws)
+            )
         for j in takers:
             own[j].append(item)
     return [parse_params(law, items) for law, items in zip(laws, own)]
@@ -211,28 +263,39 @@ def record_rate(text: str | None, scenario: Scenario) -> float | None:
     ratio = control_hz / rate if math.isfinite(rate) and rate > 0 else math.nan
     if not (math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-6 * ratio):
         examples = ", ".join(f"{control_hz / k:g}" for k in (1, 2, 4, 5, 10, 20) if control_hz / k >= 0.05)
-        raise InputError(f"--record-rate {text!r} is invalid: must be 'full' or a rate in Hz that divides the "
-                         f"control rate {control_hz:g} Hz ({examples}, ...)")
+        raise InputError(
+            f"--record-rate {text!r} is invalid: must be 'full' or a rate in Hz that divides the "
+            f"control rate {control_hz:g} Hz ({examples}, ...)"
+        )
     return rate
 
 
-def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws: Sequence[Law],
-              param_sets: Sequence[Any], rate_hz: float | None) -> int:
+def _fly_laws(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    task_name: str,
+    laws: Sequence[Law],
+    param_sets: Sequence[Any],
+    rate_hz: float | None,
+) -> int:
     """Every law on the same scenario and seed; one comparison recording, one summary JSON per law."""
     from uav_mj.env import make_environment
     from uav_mj.episode import run_episode
     from uav_mj.outputs.metrics import evaluate
     from uav_mj.outputs.summary import summary, write_json
 
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S-%f")
     bar = _progress(args, len(laws) * scenario.time_limit_s)
     records = []
     try:
         for law, params in zip(laws, param_sets):
             if bar is not None:
                 bar.set_description(law.name)
-            records.append(_fly_one(scenario, law, params, args, f"{task_name}_{law.name}_{stamp}", bar,
-                                    make_environment, run_episode))
+            records.append(
+                _fly_one(
+                    scenario, law, params, args, f"{task_name}_{law.name}_{stamp}", bar, make_environment, run_episode
+                )
+            )
     finally:
         if bar is not None:
             bar.close()
@@ -241,18 +304,27 @@ def _fly_laws(args: argparse.Namespace, scenario: Scenario, task_name: str, laws
     if not args.no_record:
         from uav_mj.outputs.rrd import Run, save_comparison
 
-        runs = [Run(r, law.name, law.as_flown(p, scenario), param_units(law), as_dict(law.Params()))
-                for r, law, p in zip(records, laws, param_sets)]
+        runs = [
+            Run(r, law.name, law.as_flown(p, scenario), param_units(law), as_dict(law.Params()))
+            for r, law, p in zip(records, laws, param_sets)
+        ]
         try:
-            recording_path = str(save_comparison(runs, args.out / f"{task_name}_compare_{stamp}.rrd",
-                                                 rate_hz=rate_hz))
+            recording_path = str(save_comparison(runs, args.out / f"{task_name}_compare_{stamp}.rrd", rate_hz=rate_hz))
         except (OSError, RuntimeError) as exc:  # keep the flown episodes: the summaries are still written
             print(f"error: the recording could not be written: {exc}", file=sys.stderr)
             status = 1
     written = []
     for record, law, params in zip(records, laws, param_sets):
-        data = summary(task_name, law.name, law.as_flown(params, scenario), evaluate(record, near_miss_m=args.near_miss_m),
-                       recording_path, record.scenario, record.error, privileged=law.privileged)
+        data = summary(
+            task_name,
+            law.name,
+            law.as_flown(params, scenario),
+            evaluate(record, near_miss_m=args.near_miss_m),
+            recording_path,
+            record.scenario,
+            record.error,
+            privileged=law.privileged,
+        )
         data["compared_with"] = [other.name for other in laws if other is not law]
         written.append((data, write_json(data, args.out / f"{task_name}_{law.name}_{stamp}.json")))
     for data, _ in written:
@@ -274,15 +346,29 @@ def _progress(args: argparse.Namespace, sim_seconds: float) -> Any:
     return tqdm(total=round(sim_seconds), unit="sim s", file=sys.stderr, dynamic_ncols=True)
 
 
-def _fly_one(scenario: Scenario, law: Law, params: Any, args: argparse.Namespace, name: str, bar: Any,
-             make_environment: Any, run_episode: Any) -> Any:
+def _fly_one(
+    scenario: Scenario,
+    law: Law,
+    params: Any,
+    args: argparse.Namespace,
+    name: str,
+    bar: Any,
+    make_environment: Any,
+    run_episode: Any,
+) -> Any:
     """One law's episode, streamed live when asked (each law its own recording in the viewer)."""
     live = None
     if args.spawn or args.connect is not None:
         from uav_mj.outputs.rrd import LiveStream
 
-        live = LiveStream(scenario, spawn=args.spawn, connect=args.connect, name=name, timeout_s=args.live_timeout,
-                          warn=lambda message: print(f"warning: {message}", file=sys.stderr))
+        live = LiveStream(
+            scenario,
+            spawn=args.spawn,
+            connect=args.connect,
+            name=name,
+            timeout_s=args.live_timeout,
+            warn=lambda message: print(f"warning: {message}", file=sys.stderr),
+        )
     done = [0.0]
 
     def on_step(builder: Any) -> None:
@@ -302,7 +388,7 @@ def _fly_one(scenario: Scenario, law: Law, params: Any, args: argparse.Namespace
         raise
     if live is not None:
         live.close()
-    if bar is not None:   # an episode that ended early hands its unflown time to the bar at once
+    if bar is not None:  # an episode that ended early hands its unflown time to the bar at once
         bar.update(max(0, round(scenario.time_limit_s) - int(done[0])))
     return record
 
@@ -312,8 +398,10 @@ def comparison_line(data: Sequence[dict]) -> str:
     parts = []
     for d in data:
         closest = min((o["min_clearance_m"] for o in d["obstacles"]), default=math.nan)
-        parts.append(f"{d['controller']} {d['outcome']} {d['time_s']:.1f} s, path {d['path_length_m']:.1f} m, "
-                     f"closest {closest:.2f} m")
+        parts.append(
+            f"{d['controller']} {d['outcome']} {d['time_s']:.1f} s, path {d['path_length_m']:.1f} m, "
+            f"closest {closest:.2f} m"
+        )
     return f"compared on {data[0]['task']}: " + " | ".join(parts)
 
 
@@ -329,18 +417,26 @@ def _main(argv: Sequence[str] | None) -> int:
     scenario, task_name = _resolve(args)
     scenario = _with_camera(overrides.apply(scenario, args), args)
     if args.roll_compensation is not None and not scenario.uav.fixed_wing:
-        print(f"warning: --roll-compensation {args.roll_compensation} has no effect on the unicycle (its camera never "
-              "rolls; [uav] model = \"fixed_wing\" banks)", file=sys.stderr)
+        print(
+            f"warning: --roll-compensation {args.roll_compensation} has no effect on the unicycle (its camera never "
+            'rolls; [uav] model = "fixed_wing" banks)',
+            file=sys.stderr,
+        )
     if args.resolution is not None and not scenario.sensor.rendered:  # a warning: the run is still the one asked for
-        print(f"warning: --resolution {args.resolution} has no effect with the geometric camera "
-              "(add --sensor rendered to render images)", file=sys.stderr)
+        print(
+            f"warning: --resolution {args.resolution} has no effect with the geometric camera "
+            "(add --sensor rendered to render images)",
+            file=sys.stderr,
+        )
     laws = parse_controllers(args.controller)
     param_sets = params_for(laws, args.param)
     law, params = laws[0], param_sets[0]
     rate_hz = record_rate(args.record_rate, scenario)
     if len(laws) > 1 and args.summary is not None:
-        raise InputError(f"--summary names one file, but --controller {args.controller!r} flies {len(laws)} laws: "
-                         "each law's summary goes to --out as <task>_<law>_<stamp>.json")
+        raise InputError(
+            f"--summary names one file, but --controller {args.controller!r} flies {len(laws)} laws: "
+            "each law's summary goes to --out as <task>_<law>_<stamp>.json"
+        )
     if args.spawn or args.connect is not None:
         _check_live(args)
     check_writable_dir(args.out, "--out")
@@ -354,16 +450,18 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         from uav_mj.env import make_environment
     except (ImportError, AttributeError, RuntimeError) as exc:  # MuJoCo loads the MUJOCO_GL backend on import
-        raise GLUnavailableError(f"mujoco could not be imported with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
-                                 f"({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (headless), or MUJOCO_GL=disable "
-                                 "for the geometric camera") from None
+        raise GLUnavailableError(
+            f"mujoco could not be imported with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+            f"({type(exc).__name__}: {exc}); set MUJOCO_GL=egl (headless), or MUJOCO_GL=disable "
+            "for the geometric camera"
+        ) from None
     from uav_mj.episode import run_episode
     from uav_mj.outputs.metrics import evaluate
     from uav_mj.outputs.summary import summary, write_json
 
     if len(laws) > 1:
         return _fly_laws(args, scenario, task_name, laws, param_sets, rate_hz)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S-%f")
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S-%f")
     stem = f"{task_name}_{law.name}_{stamp}"
     bar = _progress(args, scenario.time_limit_s)
     try:
@@ -379,15 +477,31 @@ def _main(argv: Sequence[str] | None) -> int:
         from uav_mj.outputs.rrd import save_recording
 
         try:
-            recording_path = str(save_recording(record, args.out / f"{stem}.rrd", controller=law.label,
-                                                params=law_params, rate_hz=rate_hz, units=param_units(law),
-                                                metrics=metrics))
+            recording_path = str(
+                save_recording(
+                    record,
+                    args.out / f"{stem}.rrd",
+                    controller=law.label,
+                    params=law_params,
+                    rate_hz=rate_hz,
+                    units=param_units(law),
+                    metrics=metrics,
+                )
+            )
         except (OSError, RuntimeError) as exc:  # keep the flown episode: the summary is still written
             print(f"error: the recording could not be written: {exc}", file=sys.stderr)
             status = 1
     try:
-        data = summary(task_name, law.name, law_params, metrics,
-                       recording_path, record.scenario, record.error, privileged=law.privileged)
+        data = summary(
+            task_name,
+            law.name,
+            law_params,
+            metrics,
+            recording_path,
+            record.scenario,
+            record.error,
+            privileged=law.privileged,
+        )
         summary_path = write_json(data, args.summary or args.out / f"{stem}.json")
     except KeyboardInterrupt:  # each file is written atomically; an interrupted run leaves neither, not one of two
         if recording_path:

@@ -94,7 +94,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if base in SLOW:
             item.add_marker(slow)
             found.add(base)
-        elif "paper_runs" in getattr(item, "fixturenames", ()):   # flies every task under every law once
+        elif "paper_runs" in getattr(item, "fixturenames", ()):  # flies every task under every law once
             item.add_marker(slow)
     stale = [t for t in SLOW if t.split("::")[0] in files and t not in found]
     whole_suite = not config.option.file_or_dir and not config.getoption("keyword")
@@ -112,8 +112,8 @@ class PaperRun:
 
     task: str
     law: str
-    env: Any                                   # dm_control control.Environment (wrapped policy)
-    record: Any                                # uav_mj.outputs.record.EpisodeRecord
+    env: Any  # dm_control control.Environment (wrapped policy)
+    record: Any  # uav_mj.outputs.record.EpisodeRecord
     observations: list[dict[str, np.ndarray]] = field(default_factory=list)
 
 
@@ -139,10 +139,9 @@ class PaperRuns:
         env = make_environment(TASKS[task], law.policy(law.Params()))
         run = PaperRun(task, law_name, env, None)
 
-        def sample(builder) -> None:          # reads the observation only; never touches the simulation
+        def sample(builder) -> None:  # reads the observation only; never touches the simulation
             if builder.rows % OBSERVATION_SAMPLE_EVERY == 0:
-                run.observations.append({k: np.array(v, copy=True)
-                                         for k, v in env.task.observation.as_dict().items()})
+                run.observations.append({k: np.array(v, copy=True) for k, v in env.task.observation.as_dict().items()})
 
         run.record = run_episode(env, on_step=sample)
         return run

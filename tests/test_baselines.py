@@ -36,6 +36,7 @@ def wrap(a):
 
 # ------------------------------------------------------------------------------------------------- straight
 
+
 @settings(max_examples=60, deadline=None)
 @given(obs=realistic_obs())
 def test_straight_is_the_paper_law_without_its_obstacle_term(obs):
@@ -50,9 +51,19 @@ def test_straight_is_the_paper_law_without_its_obstacle_term(obs):
 
 # ------------------------------------------------------------------------------------------------- tau_saccade
 
+
 def ahead(width_rate, bearing=0.05, width=0.2, turn_rate=0.0, **kw):
-    return make_obs(heading=0.0, goal_bearing=0.0, turn_rate=turn_rate, visible=(1.0,), bearing=(bearing,),
-                    width=(width,), width_rate=(width_rate,), assumed_radius=(10.0,), **kw)
+    return make_obs(
+        heading=0.0,
+        goal_bearing=0.0,
+        turn_rate=turn_rate,
+        visible=(1.0,),
+        bearing=(bearing,),
+        width=(width,),
+        width_rate=(width_rate,),
+        assumed_radius=(10.0,),
+        **kw,
+    )
 
 
 def straddling_rates(width: float, tau_c: float) -> tuple[float, float]:
@@ -79,12 +90,13 @@ def test_tau_saccade_turns_exactly_when_tau_crosses_tau_c(tau_c):
 
 def test_tau_saccade_turns_toward_the_side_with_more_free_angle():
     p = tau_saccade.Params()
-    rate = 0.2 / 5.0                                                         # tau = 5 s < tau_c
+    rate = 0.2 / 5.0  # tau = 5 s < tau_c
     assert float(tau_saccade.terms(p, ahead(rate, bearing=0.05)).total) < 0  # obstacle left of the heading: right
     assert float(tau_saccade.terms(p, ahead(rate, bearing=-0.05)).total) > 0  # and the mirror image: left
     # The same obstacle, with a wide one filling the right quadrant: the left has more free angle.
-    crowded = make_obs(visible=(1.0, 1.0), bearing=(0.05, -0.6), width=(0.2, 0.6), width_rate=(rate, 0.0),
-                       assumed_radius=(10.0, 10.0))
+    crowded = make_obs(
+        visible=(1.0, 1.0), bearing=(0.05, -0.6), width=(0.2, 0.6), width_rate=(rate, 0.0), assumed_radius=(10.0, 10.0)
+    )
     assert float(tau_saccade.terms(p, crowded).total) > 0
     # A saccade under way goes on while the obstacle stays ahead, however large tau has grown.
     going = ahead(1e-6, bearing=-0.3, turn_rate=-0.9)
@@ -97,14 +109,18 @@ def test_tau_saccade_starts_on_the_step_tau_drops_below_tau_c_in_flight():
     p = tau_saccade.Params()
     scenario = generate("head_on", {}, 3)
     record = run_batch([scenario], (LAWS["tau_saccade"], p))[0]
-    tau = np.where(record.width_rate[:, 0] > 0, record.width[:, 0] / np.where(record.width_rate[:, 0] > 0,
-                                                                             record.width_rate[:, 0], 1.0), np.inf)
+    tau = np.where(
+        record.width_rate[:, 0] > 0,
+        record.width[:, 0] / np.where(record.width_rate[:, 0] > 0, record.width_rate[:, 0], 1.0),
+        np.inf,
+    )
     first = int(np.flatnonzero(record.obstacle_terms[:, 0] != 0.0)[0])
     assert first == int(np.flatnonzero(tau < p.tau_c)[0]) and first > 10
     assert np.all(np.isfinite(record.goal_term[:first])) and record.goal_term[first] == 0.0
 
 
 # ------------------------------------------------------------------------------------------------- collision_cone
+
 
 def blocked(p, obs, heading: np.ndarray) -> np.ndarray:
     """Whether each heading (K,) lies strictly inside some active cone, computed here from the definition."""
@@ -123,25 +139,35 @@ def test_collision_cone_never_picks_a_blocked_heading_while_a_free_one_exists(ob
     if free.any():
         assert found
         nearest = np.abs(wrap(grid[free] - obs.goal_bearing)).min()
-        assert abs(float(x)) <= nearest + 1e-9                       # no free heading nearer the goal
+        assert abs(float(x)) <= nearest + 1e-9  # no free heading nearer the goal
     if found:
         assert not blocked(p, obs, np.array([float(obs.goal_bearing) + float(x)]))[0]
 
 
 def test_collision_cone_with_the_goal_free_is_straight():
-    obs = make_obs(goal_bearing=0.3, heading=-0.2, turn_rate=0.1, visible=(1.0,), bearing=(2.0,), width=(0.3,),
-                   width_rate=(0.01,), assumed_radius=(10.0,))
+    obs = make_obs(
+        goal_bearing=0.3,
+        heading=-0.2,
+        turn_rate=0.1,
+        visible=(1.0,),
+        bearing=(2.0,),
+        width=(0.3,),
+        width_rate=(0.01,),
+        assumed_radius=(10.0,),
+    )
     p = collision_cone.Params()
     a, b = collision_cone.terms(p, obs), straight.terms(straight.Params(k_g=p.k_g), obs)
     assert float(a.total) == float(b.total) and np.all(a.obstacles == 0.0)
     # Blocked dead ahead: it flies the nearer edge of the grown cone (the obstacle slightly right: the left edge).
-    x, slot, found = collision_cone.choose(p, make_obs(visible=(1.0,), bearing=(-0.05,), width=(0.4,),
-                                                       width_rate=(0.0,), assumed_radius=(20.0,)))
+    x, slot, found = collision_cone.choose(
+        p, make_obs(visible=(1.0,), bearing=(-0.05,), width=(0.4,), width_rate=(0.0,), assumed_radius=(20.0,))
+    )
     d = 20.0 / math.sin(0.2)
     assert found and int(slot) == 0 and float(x) == pytest.approx(-0.05 + 0.2 + math.asin(10.0 / d), abs=1e-12)
 
 
 # ------------------------------------------------------------------------------------------------- follow_gap
+
 
 def widest_gap_centre(p, obs, samples: int = 36001) -> float:
     """The centre of the longest run of free directions within the field of view, by brute force."""
@@ -169,24 +195,31 @@ def test_follow_gap_flies_the_widest_gap_centre_blended_with_the_goal():
     checked = 0
     for _ in range(60):
         n = int(rng.integers(1, 5))
-        obs = make_obs(heading=float(rng.uniform(-PI, PI)), goal_distance=500.0, visible=(1.0,) * n,
-                       bearing=tuple(rng.uniform(-PI, PI, n)), width=tuple(rng.uniform(0.05, 0.6, n)),
-                       width_rate=(0.0,) * n, assumed_radius=tuple(rng.uniform(5.0, 20.0, n)))
+        obs = make_obs(
+            heading=float(rng.uniform(-PI, PI)),
+            goal_distance=500.0,
+            visible=(1.0,) * n,
+            bearing=tuple(rng.uniform(-PI, PI, n)),
+            width=tuple(rng.uniform(0.05, 0.6, n)),
+            width_rate=(0.0,) * n,
+            assumed_radius=tuple(rng.uniform(5.0, 20.0, n)),
+        )
         obs = obs._replace(goal_bearing=obs.heading + float(rng.uniform(-1.0, 1.0)))
         gap_only = follow_gap.Params(alpha_m=1e12, horizon_m=1e6)
         phi, slot = follow_gap.choose(gap_only, obs)
         if int(slot) < 0:
-            continue                                                  # nothing in view: the goal alone
+            continue  # nothing in view: the goal alone
         assert float(phi) == pytest.approx(widest_gap_centre(gap_only, obs), abs=2e-4)
         checked += 1
     assert checked > 30
     # The blend (Sezer & Gokasan eq. 6) by hand: one obstacle dead ahead, the goal 0.4 rad left.
     p = follow_gap.Params()
-    obs = make_obs(goal_bearing=0.4, visible=(1.0,), bearing=(0.0,), width=(0.4,), width_rate=(0.0,),
-                   assumed_radius=(20.0,))
+    obs = make_obs(
+        goal_bearing=0.4, visible=(1.0,), bearing=(0.0,), width=(0.4,), width_rate=(0.0,), assumed_radius=(20.0,)
+    )
     d_hat = 20.0 / math.sin(0.2)
     half = 0.2 + math.asin(10.0 / d_hat)
-    phi_gap = 0.5 * (half + PI / 2)                                  # the left gap [half, 90 deg] (nearer the goal)
+    phi_gap = 0.5 * (half + PI / 2)  # the left gap [half, 90 deg] (nearer the goal)
     w = p.alpha_m / (d_hat - 20.0)
     phi, slot = follow_gap.choose(p, obs)
     assert int(slot) == 0 and float(phi) == pytest.approx((w * phi_gap + 0.4) / (w + 1.0), rel=1e-12)
@@ -195,20 +228,33 @@ def test_follow_gap_flies_the_widest_gap_centre_blended_with_the_goal():
 
 # ------------------------------------------------------------------------------------------------- oracle_vo
 
+
 def random_truth(rng: np.random.Generator, n: int, speed: float = 3.0) -> tuple:
     heading = float(rng.uniform(-PI, PI))
     rel = rng.uniform(-60.0, 60.0, (n, 2))
     radius = rng.uniform(3.0, 12.0, n)
-    keep = np.hypot(*rel.T) > radius + 8.0                          # nothing overlapping the vehicle already
+    keep = np.hypot(*rel.T) > radius + 8.0  # nothing overlapping the vehicle already
     rel, radius = rel[keep], radius[keep]
     n = len(radius)
     velocity = rng.uniform(-1.5, 1.5, (n, 2)) * (rng.random((n, 1)) < 0.5)
-    truth = Truth(distance=np.hypot(*rel.T), relative=rel, radius=radius, obstacle_velocity=velocity,
-                  velocity=speed * np.array([math.cos(heading), math.sin(heading)]), turn_rate_limit=np.array(np.inf))
-    obs = make_obs(heading=heading, goal_bearing=float(rng.uniform(-PI, PI)), goal_distance=300.0,
-                   visible=(1.0,) * max(n, 1), bearing=tuple(np.arctan2(rel[:, 1], rel[:, 0])) or (0.0,),
-                   width=tuple(2 * np.arcsin(radius / np.hypot(*rel.T))) or (0.0,), width_rate=(0.0,) * max(n, 1),
-                   assumed_radius=tuple(radius) or (0.0,))
+    truth = Truth(
+        distance=np.hypot(*rel.T),
+        relative=rel,
+        radius=radius,
+        obstacle_velocity=velocity,
+        velocity=speed * np.array([math.cos(heading), math.sin(heading)]),
+        turn_rate_limit=np.array(np.inf),
+    )
+    obs = make_obs(
+        heading=heading,
+        goal_bearing=float(rng.uniform(-PI, PI)),
+        goal_distance=300.0,
+        visible=(1.0,) * max(n, 1),
+        bearing=tuple(np.arctan2(rel[:, 1], rel[:, 0])) or (0.0,),
+        width=tuple(2 * np.arcsin(radius / np.hypot(*rel.T))) or (0.0,),
+        width_rate=(0.0,) * max(n, 1),
+        assumed_radius=tuple(radius) or (0.0,),
+    )
     return obs, truth
 
 
@@ -242,7 +288,7 @@ def test_oracle_vo_keeps_its_clearance_and_nothing_nearer_the_goal_does():
         if safe:
             assert flown_clearance(p, obs, truth, float(obs.goal_bearing) + float(x)) >= -1e-6
             nearer = np.abs(offsets) < abs(float(x)) - 1e-12
-            assert np.all(clear[nearer].min(axis=-1) < 0.0)         # every heading nearer the goal is unsafe
+            assert np.all(clear[nearer].min(axis=-1) < 0.0)  # every heading nearer the goal is unsafe
             detours += float(x) != 0.0
     assert detours >= 5
 
@@ -250,7 +296,7 @@ def test_oracle_vo_keeps_its_clearance_and_nothing_nearer_the_goal_does():
 def test_oracle_vo_is_privileged_everywhere():
     law = LAWS["oracle_vo"]
     assert law.privileged and law.label == "oracle_vo (privileged)"
-    assert [n for n, l in LAWS.items() if l.privileged] == ["oracle_vo"]
+    assert [n for n, law_ in LAWS.items() if law_.privileged] == ["oracle_vo"]
     policy = law.policy(law.Params())
     assert policy.privileged
     with pytest.raises(ValueError, match="privileged"):
@@ -274,9 +320,11 @@ def test_oracle_vo_flies_clear_of_movers_that_straight_flight_hits():
 
 # ------------------------------------------------------------------------------------------------- wall time
 
+
 def test_the_law_wall_time_is_measured_per_episode_and_agents_are_untimed():
-    scenario = generate("head_on", {"length_m": 60.0, "speed": 6.0, "at_min": 0.5, "at_max": 0.6,
-                                    "radius_max_m": 10.0}, 0)
+    scenario = generate(
+        "head_on", {"length_m": 60.0, "speed": 6.0, "at_min": 0.5, "at_max": 0.6, "radius_max_m": 10.0}, 0
+    )
     law = LAWS["collision_cone"]
     batched = run_batch([scenario] * 2, [(law, law.Params()), (LAWS["straight"], LAWS["straight"].Params())])
     single = run_episode(make_environment(scenario, law.policy(law.Params())))

@@ -36,7 +36,7 @@ RECORD_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name not in ("scenar
 
 def random_scenario(rng: np.random.Generator, index: int) -> Scenario:
     """One valid scenario: obstacles scattered around the start-goal line, so that they matter."""
-    motion = np.random.default_rng([index, 0x30E])   # its own stream: the other draws stay as they were
+    motion = np.random.default_rng([index, 0x30E])  # its own stream: the other draws stay as they were
     while True:
         start = tuple(rng.uniform(-50.0, 50.0, 2))
         bearing = rng.uniform(-math.pi, math.pi)
@@ -46,30 +46,48 @@ def random_scenario(rng: np.random.Generator, index: int) -> Scenario:
         timestep = float(rng.choice([0.01, 0.005]))
         period = timestep * int(rng.choice([1, 5, 10]))
         obstacles = []
-        moving = motion.random() < 0.4       # some scenarios have moving cylinders (and some standing ones)
+        moving = motion.random() < 0.4  # some scenarios have moving cylinders (and some standing ones)
         for _ in range(int(rng.integers(0, 5))):
             along, across = rng.uniform(0.2, 0.9) * length, rng.normal(0.0, 15.0)
             radius = float(rng.uniform(3.0, 25.0))
-            position = (start[0] + along * math.cos(bearing) - across * math.sin(bearing),
-                        start[1] + along * math.sin(bearing) + across * math.cos(bearing))
+            position = (
+                start[0] + along * math.cos(bearing) - across * math.sin(bearing),
+                start[1] + along * math.sin(bearing) + across * math.cos(bearing),
+            )
             prior = None if rng.random() < 0.5 else float(radius * rng.uniform(0.25, 2.0))
-            velocity = (tuple(map(float, motion.normal(0.0, 0.5 * speed, 2))) if moving and motion.random() < 0.8
-                        else (0.0, 0.0))
+            velocity = (
+                tuple(map(float, motion.normal(0.0, 0.5 * speed, 2)))
+                if moving and motion.random() < 0.8
+                else (0.0, 0.0)
+            )
             obstacles.append(Obstacle(position=position, radius=radius, estimated_radius=prior, velocity=velocity))
         try:
             return Scenario(
-                name=f"random_{index}", goal=Goal(position=goal, radius=float(rng.uniform(0.5, 5.0))),
-                uav=Uav(start=start, heading_deg=float(rng.uniform(-180.0, 180.0)) if rng.random() < 0.3
-                        else math.degrees(bearing) + float(rng.normal(0.0, 10.0)), speed=speed,
-                        radius=float(rng.uniform(1.0, 6.0)), safety_radius=15.0),
+                name=f"random_{index}",
+                goal=Goal(position=goal, radius=float(rng.uniform(0.5, 5.0))),
+                uav=Uav(
+                    start=start,
+                    heading_deg=float(rng.uniform(-180.0, 180.0))
+                    if rng.random() < 0.3
+                    else math.degrees(bearing) + float(rng.normal(0.0, 10.0)),
+                    speed=speed,
+                    radius=float(rng.uniform(1.0, 6.0)),
+                    safety_radius=15.0,
+                ),
                 obstacles=tuple(obstacles),
-                sensor=SensorSpec(range=float(rng.choice([1500.0, rng.uniform(20.0, 200.0)])),
-                                  slots=None if rng.random() < 0.6 else max(1, len(obstacles)) + int(rng.integers(0, 3))),
+                sensor=SensorSpec(
+                    range=float(rng.choice([1500.0, rng.uniform(20.0, 200.0)])),
+                    slots=None if rng.random() < 0.6 else max(1, len(obstacles)) + int(rng.integers(0, 3)),
+                ),
                 actuator=Actuator(max_yaw_accel=float(rng.choice([10.0, rng.uniform(0.2, 3.0)]))),
-                sim=Sim(timestep_s=timestep, control_period_s=period,
-                        time_limit_s=float(min(1.5 * length / speed, rng.uniform(5.0, 30.0)))))
+                sim=Sim(
+                    timestep_s=timestep,
+                    control_period_s=period,
+                    time_limit_s=float(min(1.5 * length / speed, rng.uniform(5.0, 30.0))),
+                ),
+            )
         except ValidationError:
-            continue                      # an obstacle on the start or the goal: draw again
+            continue  # an obstacle on the start or the goal: draw again
 
 
 def disturbed(scenario: Scenario, index: int) -> Scenario:
@@ -80,30 +98,43 @@ def disturbed(scenario: Scenario, index: int) -> Scenario:
     speed, dt, period = scenario.uav.speed, scenario.sim.timestep_s, scenario.sim.control_period_s
     on = lambda p: d.random() < p  # noqa: E731
     turbulence = str(d.choice(["none", "light", "custom"]))
-    wind = Wind(mean=tuple(map(float, d.normal(0.0, 0.2 * speed, 2))) if on(0.6) else (0.0, 0.0),
-                turbulence=turbulence,
-                sigma_mps=tuple(map(float, d.uniform(0.05, 0.3, 2) * speed)) if turbulence == "custom" else None,
-                length_m=tuple(map(float, d.uniform(20.0, 300.0, 2))) if turbulence == "custom" else None,
-                shear_per_s=(tuple(map(float, d.normal(0.0, 1e-3, 2))), tuple(map(float, d.normal(0.0, 1e-3, 2))))
-                if on(0.3) else None,
-                gusts=tuple(Gust(start_s=float(d.uniform(0.0, 8.0)), duration_s=float(d.uniform(0.5, 5.0)),
-                                 amplitude=tuple(map(float, d.normal(0.0, 0.3 * speed, 2))),
-                                 shape=str(d.choice(["one_minus_cos", "step", "ramp"])))
-                            for _ in range(int(d.integers(0, 3)))))
-    actuator = replace(scenario.actuator, lag_s=float(d.uniform(0.05, 0.5)) if on(0.4) else 0.0,
-                       delay_s=dt * int(d.integers(1, 8)) if on(0.3) else 0.0,
-                       max_bank_deg=float(d.uniform(2.0, 45.0)) if on(0.4) else None)
-    sensor = replace(scenario.sensor,
-                     bearing_noise_deg=float(d.uniform(0.0, 2.0)) if on(0.4) else 0.0,
-                     bearing_bias_deg=float(d.normal(0.0, 1.0)) if on(0.2) else 0.0,
-                     width_noise_deg=float(d.uniform(0.0, 0.2)) if on(0.4) else 0.0,
-                     width_bias_deg=float(d.normal(0.0, 0.1)) if on(0.2) else 0.0,
-                     latency_s=period * int(d.integers(1, 4)) if on(0.3) else 0.0,
-                     dropout_prob=float(d.uniform(0.0, 0.3)) if on(0.3) else 0.0,
-                     size_prior_error_rel=float(d.uniform(-0.5, 0.5)) if on(0.2) else 0.0,
-                     rate_hz=1.0 / (period * int(d.integers(1, 5))) if on(0.4) else None,
-                     estimator=str(d.choice(ESTIMATORS)) if on(0.5) else None,
-                     estimator_window_s=float(d.uniform(0.5, 5.0)))
+    wind = Wind(
+        mean=tuple(map(float, d.normal(0.0, 0.2 * speed, 2))) if on(0.6) else (0.0, 0.0),
+        turbulence=turbulence,
+        sigma_mps=tuple(map(float, d.uniform(0.05, 0.3, 2) * speed)) if turbulence == "custom" else None,
+        length_m=tuple(map(float, d.uniform(20.0, 300.0, 2))) if turbulence == "custom" else None,
+        shear_per_s=(tuple(map(float, d.normal(0.0, 1e-3, 2))), tuple(map(float, d.normal(0.0, 1e-3, 2))))
+        if on(0.3)
+        else None,
+        gusts=tuple(
+            Gust(
+                start_s=float(d.uniform(0.0, 8.0)),
+                duration_s=float(d.uniform(0.5, 5.0)),
+                amplitude=tuple(map(float, d.normal(0.0, 0.3 * speed, 2))),
+                shape=str(d.choice(["one_minus_cos", "step", "ramp"])),
+            )
+            for _ in range(int(d.integers(0, 3)))
+        ),
+    )
+    actuator = replace(
+        scenario.actuator,
+        lag_s=float(d.uniform(0.05, 0.5)) if on(0.4) else 0.0,
+        delay_s=dt * int(d.integers(1, 8)) if on(0.3) else 0.0,
+        max_bank_deg=float(d.uniform(2.0, 45.0)) if on(0.4) else None,
+    )
+    sensor = replace(
+        scenario.sensor,
+        bearing_noise_deg=float(d.uniform(0.0, 2.0)) if on(0.4) else 0.0,
+        bearing_bias_deg=float(d.normal(0.0, 1.0)) if on(0.2) else 0.0,
+        width_noise_deg=float(d.uniform(0.0, 0.2)) if on(0.4) else 0.0,
+        width_bias_deg=float(d.normal(0.0, 0.1)) if on(0.2) else 0.0,
+        latency_s=period * int(d.integers(1, 4)) if on(0.3) else 0.0,
+        dropout_prob=float(d.uniform(0.0, 0.3)) if on(0.3) else 0.0,
+        size_prior_error_rel=float(d.uniform(-0.5, 0.5)) if on(0.2) else 0.0,
+        rate_hz=1.0 / (period * int(d.integers(1, 5))) if on(0.4) else None,
+        estimator=str(d.choice(ESTIMATORS)) if on(0.5) else None,
+        estimator_window_s=float(d.uniform(0.5, 5.0)),
+    )
     return replace(scenario, wind=wind, actuator=actuator, sensor=sensor, seed=int(d.integers(0, 2**31)))
 
 
@@ -114,12 +145,19 @@ def vehicle(scenario: Scenario, index: int) -> Scenario:
     v = np.random.default_rng([index, 0xF1C])
     if v.random() >= 0.35:
         return scenario
-    uav = replace(scenario.uav, model="fixed_wing",
-                  roll_time_constant_s=float(v.choice([0.0, v.uniform(0.05, 2.0)])),
-                  max_bank_deg=float(v.uniform(10.0, 60.0)) if v.random() < 0.8 else None,
-                  max_roll_rate_deg_s=float(v.uniform(10.0, 200.0)) if v.random() < 0.7 else None)
-    return replace(scenario, uav=uav, actuator=replace(scenario.actuator, lag_s=0.0, max_bank_deg=None),
-                   sensor=replace(scenario.sensor, roll_compensation=bool(v.random() < 0.5)))
+    uav = replace(
+        scenario.uav,
+        model="fixed_wing",
+        roll_time_constant_s=float(v.choice([0.0, v.uniform(0.05, 2.0)])),
+        max_bank_deg=float(v.uniform(10.0, 60.0)) if v.random() < 0.8 else None,
+        max_roll_rate_deg_s=float(v.uniform(10.0, 200.0)) if v.random() < 0.7 else None,
+    )
+    return replace(
+        scenario,
+        uav=uav,
+        actuator=replace(scenario.actuator, lag_s=0.0, max_bank_deg=None),
+        sensor=replace(scenario.sensor, roll_compensation=bool(v.random() < 0.5)),
+    )
 
 
 def random_law(rng: np.random.Generator, i: int):
@@ -131,20 +169,29 @@ def random_law(rng: np.random.Generator, i: int):
     if law.name == "expansion_rate":
         kwargs.update(k_e=float(rng.uniform(50.0, 2000.0)), clip_negative_rate=bool(rng.random() < 0.5))
     elif law.name == "angular_width":
-        kwargs.update(c5_variant=str(rng.choice(["asin", "arctan"])),
-                      min_radius=None if rng.random() < 0.5 else float(rng.uniform(2.0, 20.0)))
+        kwargs.update(
+            c5_variant=str(rng.choice(["asin", "arctan"])),
+            min_radius=None if rng.random() < 0.5 else float(rng.uniform(2.0, 20.0)),
+        )
     elif law.name == "distance":
         kwargs.update(c4=float(rng.uniform(0.005, 0.1)))
     elif law.name == "tau_saccade":
-        kwargs.update(tau_c=float(rng.uniform(5.0, 30.0)), ahead_deg=float(rng.uniform(5.0, 60.0)),
-                      saccade_rate=float(rng.uniform(0.3, 2.0)))
+        kwargs.update(
+            tau_c=float(rng.uniform(5.0, 30.0)),
+            ahead_deg=float(rng.uniform(5.0, 60.0)),
+            saccade_rate=float(rng.uniform(0.3, 2.0)),
+        )
     elif law.name in ("collision_cone", "follow_gap"):
         kwargs.update(margin_m=float(rng.uniform(0.0, 10.0)), horizon_m=float(rng.uniform(30.0, 500.0)))
         if law.name == "follow_gap":
             kwargs.update(alpha_m=float(rng.uniform(5.0, 100.0)), fov_deg=float(rng.uniform(90.0, 360.0)))
     elif law.name == "oracle_vo":
-        kwargs.update(horizon_s=float(rng.uniform(5.0, 30.0)), turn_rate=float(rng.uniform(0.2, 1.5)),
-                      headings=float(rng.integers(4, 24)), margin_m=float(rng.uniform(0.0, 5.0)))
+        kwargs.update(
+            horizon_s=float(rng.uniform(5.0, 30.0)),
+            turn_rate=float(rng.uniform(0.2, 1.5)),
+            headings=float(rng.integers(4, 24)),
+            margin_m=float(rng.uniform(0.0, 5.0)),
+        )
     return law, law.Params(**kwargs)
 
 
@@ -155,7 +202,9 @@ def assert_records_identical(batched: EpisodeRecord, single: EpisodeRecord) -> N
         if isinstance(want, np.ndarray):
             assert got.shape == want.shape and got.dtype == want.dtype, (name, got.shape, want.shape)
             assert np.array_equal(got, want, equal_nan=True), (
-                name, float(np.nanmax(np.abs(got.astype(float) - want.astype(float)))))
+                name,
+                float(np.nanmax(np.abs(got.astype(float) - want.astype(float)))),
+            )
         else:
             assert got == want, (name, got, want)
 
@@ -182,11 +231,11 @@ def test_the_random_cases_are_not_vacuous(random_cases):
     outcomes = {r.outcome for r in batched}
     assert {"reached_goal", "collision", "timeout"} <= outcomes, outcomes
     assert len({len(r.time) for r in batched}) > CASES // 2
-    assert max(len(r.time) for r in batched) > BLOCK_STEPS              # records spanning several buffer blocks
+    assert max(len(r.time) for r in batched) > BLOCK_STEPS  # records spanning several buffer blocks
     assert len({(s.sim.timestep_s, s.sim.control_period_s, s.slots) for s in scenarios}) >= 4
     assert {law.name for law, _ in policies} == set(LAWS)
-    assert any(r.visible.any() and (~r.visible).any() for r in batched)   # obstacles entering and leaving range
-    assert sum(s.moving_obstacles for s in scenarios) >= 4   # moving cylinders (test_moving.py has hits on them)
+    assert any(r.visible.any() and (~r.visible).any() for r in batched)  # obstacles entering and leaving range
+    assert sum(s.moving_obstacles for s in scenarios) >= 4  # moving cylinders (test_moving.py has hits on them)
     # every disturbance and camera setting, in lanes of the same batch groups as clean ones
     a, c, w = ([getattr(s, part) for s in scenarios] for part in ("actuator", "sensor", "wind"))
     assert sum(x.lag_s > 0 for x in a) >= 3 and sum(x.delay_s > 0 for x in a) >= 3
@@ -208,11 +257,12 @@ def test_the_random_cases_are_not_vacuous(random_cases):
 
 def nan_after(law, params, goal_distance_m: float):
     """A law that commands NaN once within `goal_distance_m` of the goal (per episode, batch-capable)."""
+
     def policy(obs):
         terms = law.terms(params, obs)
         bad = np.asarray(obs.goal_distance) < goal_distance_m
-        return SteeringTerms(damping=np.where(bad, np.nan, terms.damping), goal=terms.goal,
-                             obstacles=terms.obstacles)
+        return SteeringTerms(damping=np.where(bad, np.nan, terms.damping), goal=terms.goal, obstacles=terms.obstacles)
+
     return policy
 
 
@@ -252,8 +302,12 @@ def test_a_disturbance_that_only_later_episodes_have_joins_after_lanes_ended(mon
 
     monkeypatch.setattr(uav_mj.batch, "MAX_LANES", 2)
     law = LAWS["expansion_rate"]
-    base = Scenario(goal=Goal(position=(60.0, 0.0), radius=3.0), uav=Uav(speed=3.0),
-                    obstacles=(Obstacle(position=(30.0, 2.0), radius=5.0),), sensor=SensorSpec(slots=3))
+    base = Scenario(
+        goal=Goal(position=(60.0, 0.0), radius=3.0),
+        uav=Uav(speed=3.0),
+        obstacles=(Obstacle(position=(30.0, 2.0), radius=5.0),),
+        sensor=SensorSpec(slots=3),
+    )
     short = replace(base, goal=Goal(position=(20.0, 0.0), radius=3.0), obstacles=())
     noisy = replace(base, sensor=replace(base.sensor, bearing_noise_deg=1.0), seed=5)
     windy = replace(base, wind=Wind(turbulence="custom", sigma_mps=(0.3, 0.3), length_m=(50.0, 50.0)), seed=6)
@@ -306,24 +360,30 @@ def test_rendered_and_geometric_lanes_share_a_batch():
     batched = run_batch(scenarios, policies)
     for scenario, (law, params), record in zip(scenarios, policies, batched):
         assert_records_identical(record, run_episode(make_environment(scenario, law.policy(params))))
-    assert batched[0].camera.shape[0] >= 2 and batched[2].camera.shape[0] == 0   # panoramas of rendered lanes
+    assert batched[0].camera.shape[0] >= 2 and batched[2].camera.shape[0] == 0  # panoramas of rendered lanes
 
 
 def test_rendered_fixed_wing_lanes_share_a_batch():
     """The rolled cubemap in the batch: rendered fixed wings reading naively and with roll compensation, beside a
     geometric one, bit for bit as alone."""
-    base = Scenario(goal=Goal(position=(200.0, 0.0)), uav=Uav(speed=15.0, model="fixed_wing"),
-                    obstacles=(Obstacle(position=(100.0, 12.0), radius=15.0),), sim=Sim(time_limit_s=5.0))
+    base = Scenario(
+        goal=Goal(position=(200.0, 0.0)),
+        uav=Uav(speed=15.0, model="fixed_wing"),
+        obstacles=(Obstacle(position=(100.0, 12.0), radius=15.0),),
+        sim=Sim(time_limit_s=5.0),
+    )
     rendered = replace(base.sensor, mode="rendered", resolution=32, rate_hz=None)
-    scenarios = [replace(base, sensor=replace(rendered, roll_compensation=False)),
-                 replace(base, sensor=replace(rendered, roll_compensation=True)),
-                 replace(base, sensor=replace(base.sensor, roll_compensation=False))]
+    scenarios = [
+        replace(base, sensor=replace(rendered, roll_compensation=False)),
+        replace(base, sensor=replace(rendered, roll_compensation=True)),
+        replace(base, sensor=replace(base.sensor, roll_compensation=False)),
+    ]
     law = LAWS["expansion_rate"]
     batched = run_batch(scenarios, (law, law.Params()))
     for scenario, record in zip(scenarios, batched):
         assert_records_identical(record, run_episode(make_environment(scenario, law.policy(law.Params()))))
     assert np.nanmax(np.abs(batched[0].bank)) > math.radians(5.0)
-    assert not np.array_equal(batched[0].width, batched[1].width)   # the two readings differ
+    assert not np.array_equal(batched[0].width, batched[1].width)  # the two readings differ
 
 
 def test_a_huge_time_limit_costs_memory_only_for_the_steps_flown():
@@ -339,4 +399,4 @@ def test_a_huge_time_limit_costs_memory_only_for_the_steps_flown():
     [batched] = run_batch([scenario], (law, law.Params()))
     assert single.outcome == "reached_goal"
     assert_records_identical(batched, single)
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200 * 1024   # KiB: well under 200 MB
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200 * 1024  # KiB: well under 200 MB

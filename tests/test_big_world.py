@@ -21,21 +21,23 @@ from controllers.registry import LAWS
 from tasks import forest
 from tasks.paper import two_obstacles
 from tasks.run import human_summary
-from uav_mj.outputs import record as record_module
 from uav_mj.batch import run_batch
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
+from uav_mj.outputs import record as record_module
 from uav_mj.outputs.metrics import LISTED, evaluate, path_geometry
 from uav_mj.outputs.record import _PER_OBSTACLE, _TRUTH, EpisodeRecord, ObstacleSeries
-from uav_mj.scenario import Sim, load_scenario
 from uav_mj.outputs.summary import summary
+from uav_mj.scenario import Sim, load_scenario
 
 LAW = LAWS["expansion_rate"]
 RANGE_M = 80.0
 # 300 cylinders over 600 m x 600 m; 2 m/s for 120 s: the UAV meets a few dozen of them, the rest stay out of range.
-FOREST = replace(forest.build(300, seed=1, side_m=600.0, length_m=500.0, range_m=RANGE_M),
-                 uav=replace(forest.build(1, side_m=600.0, length_m=500.0).uav, speed=2.0),
-                 sim=Sim(time_limit_s=120.0))
+FOREST = replace(
+    forest.build(300, seed=1, side_m=600.0, length_m=500.0, range_m=RANGE_M),
+    uav=replace(forest.build(1, side_m=600.0, length_m=500.0).uav, speed=2.0),
+    sim=Sim(time_limit_s=120.0),
+)
 RECORD_FIELDS = [f.name for f in dataclasses.fields(EpisodeRecord) if f.name not in ("scenario", "law_wall_s")]
 
 
@@ -51,7 +53,7 @@ def sparse() -> EpisodeRecord:
 @pytest.fixture(scope="module")
 def dense() -> EpisodeRecord:
     saved = record_module.SPARSE_OBSTACLES
-    record_module.SPARSE_OBSTACLES = 10 ** 9   # store every obstacle at every row, as a small world does
+    record_module.SPARSE_OBSTACLES = 10**9  # store every obstacle at every row, as a small world does
     try:
         return _fly()
     finally:
@@ -60,7 +62,7 @@ def dense() -> EpisodeRecord:
 
 def _metrics(record: EpisodeRecord, near_miss_m: float = 10.0) -> dict:
     m = dataclasses.asdict(evaluate(record, near_miss_m))
-    m.pop("law_time_per_decision_s")   # measured wall time
+    m.pop("law_time_per_decision_s")  # measured wall time
     return m
 
 
@@ -83,7 +85,7 @@ def test_only_the_obstacles_that_matter_are_stored(sparse: EpisodeRecord, dense:
         got, want = np.asarray(getattr(sparse, f)), getattr(dense, f)
         if f in _TRUTH:
             assert np.array_equal(got[stored], want[stored]), f
-        else:   # the defaults an unseen obstacle has, exactly: the whole (T, N) array is the dense one
+        else:  # the defaults an unseen obstacle has, exactly: the whole (T, N) array is the dense one
             assert np.array_equal(got, want, equal_nan=True), f
     for f in RECORD_FIELDS:
         a, b = getattr(sparse, f), getattr(dense, f)
@@ -92,7 +94,7 @@ def test_only_the_obstacles_that_matter_are_stored(sparse: EpisodeRecord, dense:
 
 
 def test_metrics_equal_storing_everything(sparse: EpisodeRecord, dense: EpisodeRecord) -> None:
-    for near_miss_m in (10.0, 100.0):   # a threshold beyond the sensor's range needs the path's distances
+    for near_miss_m in (10.0, 100.0):  # a threshold beyond the sensor's range needs the path's distances
         assert _metrics(sparse, near_miss_m) == _metrics(dense, near_miss_m)
     m = evaluate(sparse)
     assert sum(o.perception.frames > 0 for o in m.obstacles) == len(sparse.visible.tracked)
@@ -117,7 +119,7 @@ def test_path_geometry_in_pruned_blocks_equals_one_pass(sparse: EpisodeRecord, m
     import uav_mj.outputs.metrics as metrics
 
     pruned = path_geometry(sparse, 30.0, nearest=True)
-    monkeypatch.setattr(metrics, "GEOMETRY_CHUNK", 1 << 40)   # the whole (T, N) arrays at once
+    monkeypatch.setattr(metrics, "GEOMETRY_CHUNK", 1 << 40)  # the whole (T, N) arrays at once
     whole = path_geometry(sparse, 30.0, nearest=True)
     for f in dataclasses.fields(whole):
         assert np.array_equal(getattr(pruned, f.name), getattr(whole, f.name)), f.name
@@ -167,8 +169,9 @@ def test_console_names_the_closest_and_counts_the_rest(sparse: EpisodeRecord) ->
     clearances = sorted(o["min_clearance_m"] for o in data["obstacles"])
     lines = [x for x in text.splitlines() if "min distance" in x]
     assert len(lines) == LISTED and len(data["obstacles"]) == 300
-    assert [float(x.split("surface clearance ")[1].split(" m")[0]) for x in lines] == \
-        pytest.approx(clearances[:LISTED], abs=0.006)
+    assert [float(x.split("surface clearance ")[1].split(" m")[0]) for x in lines] == pytest.approx(
+        clearances[:LISTED], abs=0.006
+    )
     assert f"the {LISTED} closest of 300 obstacles" in text and f"… and {300 - LISTED} more" in text
 
 

@@ -19,23 +19,25 @@ import numpy as np
 import pytest
 
 from uav_mj import world as world_module
-from uav_mj.sensing.cubemap import CubemapCamera, extract, pixel_size, ring_geometry
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec
+from uav_mj.sensing.cubemap import CubemapCamera, extract, pixel_size, ring_geometry
 
 ROOT = Path(__file__).resolve().parents[1]
-R = SensorSpec().resolution          # the default resolution (256 px per face)
+R = SensorSpec().resolution  # the default resolution (256 px per face)
 RADIUS = 20.0
 DISTANCES = (50.0, 100.0, 200.0, 400.0, 800.0, 1500.0)
 # face centres (0, 90), off-centre (20, -100), face edges (+-45, 135) and the seam (180)
 BEARINGS_DEG = (0.0, 20.0, 45.0, 90.0, 135.0, 180.0, -45.0, -100.0)
-OFFSETS = 12                          # stratified sub-pixel placements per (distance, bearing)
+OFFSETS = 12  # stratified sub-pixel placements per (distance, bearing)
 
 
 def scene(*obstacles: tuple[float, float, float], resolution: int = R, faces: int = 4) -> tuple[CubemapCamera, object]:
     """A world with the given (x, y, radius) cylinders and a camera on it; the UAV sits at the origin, heading east."""
-    scenario = Scenario(goal=Goal(position=(5000.0, 0.0)),
-                        obstacles=tuple(Obstacle(position=(x, y), radius=r) for x, y, r in obstacles),
-                        sensor=SensorSpec(mode="rendered", resolution=resolution, faces=faces))
+    scenario = Scenario(
+        goal=Goal(position=(5000.0, 0.0)),
+        obstacles=tuple(Obstacle(position=(x, y), radius=r) for x, y, r in obstacles),
+        sensor=SensorSpec(mode="rendered", resolution=resolution, faces=faces),
+    )
     world = world_module.build(scenario)
     return CubemapCamera(world.model, world.obstacle_geoms, resolution, faces), world
 
@@ -81,7 +83,7 @@ def test_rendered_width_and_bearing_match_geometry_within_a_fraction_of_a_pixel(
     w_all, b_all = [], []
     for bearing_deg in BEARINGS_DEG:
         w, b = sweep(camera, world, distance, bearing_deg)
-        assert np.all(np.abs(w) <= 1.05), (bearing_deg, w)       # each edge within half a (local) pixel
+        assert np.all(np.abs(w) <= 1.05), (bearing_deg, w)  # each edge within half a (local) pixel
         assert np.all(np.abs(b) <= 0.55), (bearing_deg, b)
         w_all.append(w)
         b_all.append(b)
@@ -116,20 +118,20 @@ def test_body_yaw_turns_the_bearings(single):
     place(world, 0, 300.0, 0.3)
     _, bearing, _ = camera.measure(np.array([0.0, 0.0, 1.0]))
     assert float(wrap(bearing[0] - (0.3 - 1.0))) == pytest.approx(0.0, abs=0.005)
-    _, bearing, _ = camera.measure(np.array([0.0, 100.0, 0.0]))   # moved north: the obstacle is now to the right
+    _, bearing, _ = camera.measure(np.array([0.0, 100.0, 0.0]))  # moved north: the obstacle is now to the right
     assert bearing[0] == pytest.approx(math.atan2(300 * math.sin(0.3) - 100, 300 * math.cos(0.3)), abs=0.005)
 
 
 def test_full_and_partial_occlusion():
     camera, world = scene((100.0, 0.0, 20.0), (400.0, 0.0, 20.0))
     try:
-        near_half = math.asin(20.0 / 100.0)          # 11.5 deg
-        far_half = math.asin(20.0 / 400.0)           # 2.9 deg
+        near_half = math.asin(20.0 / 100.0)  # 11.5 deg
+        far_half = math.asin(20.0 / 400.0)  # 2.9 deg
         # behind: the far one is hidden entirely
         visible, _, width = camera.measure(QPOS0)
         assert visible[0] and not visible[1] and width[1] == 0.0
         # half out from behind the near one: its visible part is what is measured
-        shift = near_half                             # far centre on the near one's silhouette edge
+        shift = near_half  # far centre on the near one's silhouette edge
         place(world, 1, 400.0, shift)
         visible, bearing, width = camera.measure(QPOS0)
         assert visible[1]
@@ -137,7 +139,7 @@ def test_full_and_partial_occlusion():
         px = 2.0 / R
         assert width[1] == pytest.approx(visible_part, abs=1.0 * px)
         assert bearing[1] == pytest.approx(near_half + visible_part / 2, abs=0.6 * px)
-        assert width[0] == pytest.approx(2 * near_half, abs=1.0 * px)    # the near one is unaffected
+        assert width[0] == pytest.approx(2 * near_half, abs=1.0 * px)  # the near one is unaffected
         # in the clear
         place(world, 1, 400.0, math.radians(40.0))
         visible, bearing, width = camera.measure(QPOS0)
@@ -148,7 +150,7 @@ def test_full_and_partial_occlusion():
         place(world, 1, 400.0, 0.0)
         visible, bearing, width = camera.measure(QPOS0)
         pole = 2 * math.asin(2.0 / 100.0)
-        assert width[1] == pytest.approx(2 * far_half - pole, abs=2.0 * px)   # four edges, each within 1/2 px
+        assert width[1] == pytest.approx(2 * far_half - pole, abs=2.0 * px)  # four edges, each within 1/2 px
         assert bearing[1] == pytest.approx(0.0, abs=0.6 * px)
     finally:
         camera.close()
@@ -171,11 +173,11 @@ def test_panorama_shows_the_obstacle_where_it_is(single):
     from uav_mj.sensing.cubemap import panorama_index
 
     camera, world = single
-    place(world, 0, 100.0, math.radians(90.0))       # to the left
+    place(world, 0, 100.0, math.radians(90.0))  # to the left
     camera.measure(QPOS0)
     pano = camera.panorama(panorama_index(R, camera.width_px))
     assert pano.shape == (60, 360) and pano.dtype == np.uint8
-    cols = np.flatnonzero(pano[30] == 1)              # azimuth +180 .. -180 deg left to right, 1 deg per px
+    cols = np.flatnonzero(pano[30] == 1)  # azimuth +180 .. -180 deg left to right, 1 deg per px
     centre_az = 180.0 - (cols.mean() + 0.5)
     assert centre_az == pytest.approx(90.0, abs=1.0)
     assert len(cols) == pytest.approx(math.degrees(2 * math.asin(0.2)), abs=2)
@@ -189,7 +191,7 @@ def test_ring_geometry_is_a_continuous_circle():
     spans = boundaries[:-1] - boundaries[1:]
     assert np.all(spans > 0)
     assert spans.sum() == pytest.approx(2 * np.pi, abs=1e-12)
-    assert np.all(np.diff(centres) < 0)                       # decreasing azimuth along the buffer row
+    assert np.all(np.diff(centres) < 0)  # decreasing azimuth along the buffer row
     # face centres look at 0, -90, -180, -270 deg; columns are 2/R wide there and 1/R at the face edges
     assert spans[31] == pytest.approx(2 / 64, rel=2e-3) and spans[0] == pytest.approx(1 / 64, rel=4e-2)
     assert boundaries[64] == pytest.approx(-np.pi / 4, abs=1e-3 * np.pi / 4)
@@ -199,8 +201,8 @@ def test_extract_handles_the_ring_start_and_splits():
     r = 16
     _, boundaries = ring_geometry(r)
     ids = np.full(4 * r, -1)
-    ids[[0, 1, 2, 4 * r - 2, 4 * r - 1]] = 0          # across the ring's start (+45 deg, front/left face edge)
-    ids[[20, 21, 25, 26]] = 1                         # cut in two by something nearer
+    ids[[0, 1, 2, 4 * r - 2, 4 * r - 1]] = 0  # across the ring's start (+45 deg, front/left face edge)
+    ids[[20, 21, 25, 26]] = 1  # cut in two by something nearer
     visible, bearing, width = extract(ids, boundaries, 3)
     assert visible.tolist() == [True, True, False]
     spans = boundaries[:-1] - boundaries[1:]
@@ -214,15 +216,16 @@ def test_extract_handles_the_ring_start_and_splits():
 def _run(code: str, gl: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, MUJOCO_GL=gl, CI="1")
     env.pop("DISPLAY", None)
-    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
 
 
 def test_no_gl_rendered_mode_fails_in_one_line_naming_mujoco_gl(tmp_path):
     toml = tmp_path / "s.toml"
-    toml.write_text('[goal]\nposition = [100.0, 0.0]\n[sim]\ntime_limit_s = 2.0\n')
-    cmd = f"import sys; from tasks.run import main; sys.exit(main(['--scenario', {str(toml)!r}, '--out', " \
-          f"{str(tmp_path)!r}, '--no-record', '--sensor', 'rendered']))"
+    toml.write_text("[goal]\nposition = [100.0, 0.0]\n[sim]\ntime_limit_s = 2.0\n")
+    cmd = (
+        f"import sys; from tasks.run import main; sys.exit(main(['--scenario', {str(toml)!r}, '--out', "
+        f"{str(tmp_path)!r}, '--no-record', '--sensor', 'rendered']))"
+    )
     out = _run(cmd, "disable")
     assert out.returncode == 2, out.stderr
     lines = [line for line in out.stderr.splitlines() if line.startswith("error:")]
@@ -236,9 +239,11 @@ def test_no_gl_rendered_mode_fails_in_one_line_naming_mujoco_gl(tmp_path):
 
 
 def test_geometric_mode_never_loads_the_camera_module():
-    code = ("import sys\nfrom tasks.registry import TASKS\nfrom uav_mj.env import make_environment\n"
-            "env = make_environment(TASKS['two_obstacles']); env.reset(); env.step([0.0])\n"
-            "print('uav_mj.sensing.cubemap' in sys.modules)")
+    code = (
+        "import sys\nfrom tasks.registry import TASKS\nfrom uav_mj.env import make_environment\n"
+        "env = make_environment(TASKS['two_obstacles']); env.reset(); env.step([0.0])\n"
+        "print('uav_mj.sensing.cubemap' in sys.modules)"
+    )
     out = _run(code, "disable")
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from tasks.campaign.run import main, run_campaign
 from tasks.campaign.episode import NONDETERMINISTIC_COLUMNS
-from tasks.campaign.spec import build_scenario, expand, load_spec, spec_from_dict
 from tasks.campaign.results import read_table
+from tasks.campaign.run import main, run_campaign
+from tasks.campaign.spec import build_scenario, expand, load_spec, spec_from_dict
 from uav_mj.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,25 +56,31 @@ def _rows(path: Path) -> list[list[str]]:
     return [[header[i] for i in keep], *sorted([row[i] for i in keep] for row in body)]
 
 
-@pytest.mark.parametrize("text, message", [
-    ('lawz = ["distance"]', "lawz = 'lawz' is invalid: unknown key"),
-    ('laws = ["sonar"]', "laws[0] = 'sonar' is invalid"),
-    ("laws = []", "laws = [] is invalid"),
-    ('seeds = "ten"', "seeds = 'ten' is invalid: must be an integer >= 1"),
-    ("seeds = 0", "seeds = 0 is invalid"),
-    ("seed_start = -1", "seed_start = -1 is invalid"),
-    ('[[generators]]\nkind = "forest"', "generators[0].kind = 'forest' is invalid: must be one of"),
-    ('[[generators]]\nkind = "gap"\ncolour = 1', "generators[0].colour = 'colour' is invalid: unknown key"),
-    ('[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = "wide"', "generators[0].params.gap_m = 'wide'"),
-    ('[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = [10.0, -1.0]', "generators[0].params.gap_m = -1.0"),
-    ('[law_params.distance]\nc9 = 1.0', "law_params.distance.c9"),
-    ('[law_params.expansion_rate]\nk_e = "big"', "law_params.expansion_rate.k_e"),
-    ('[levels.windy.actuator]\nmax_yaw_acel = 1.0', "levels.windy.actuator.max_yaw_acel"),
-    ('[levels.windy.actuator]\nmax_yaw_accel = -1.0', "levels.windy.actuator.max_yaw_accel = -1.0"),
-    ('[levels.windy.obstacles]\nradius = 1.0', "levels.windy.obstacles"),
-    ("name = 'a b'", "name = 'a b' is invalid"),
-    ("seeds = [", "is not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('lawz = ["distance"]', "lawz = 'lawz' is invalid: unknown key"),
+        ('laws = ["sonar"]', "laws[0] = 'sonar' is invalid"),
+        ("laws = []", "laws = [] is invalid"),
+        ('seeds = "ten"', "seeds = 'ten' is invalid: must be an integer >= 1"),
+        ("seeds = 0", "seeds = 0 is invalid"),
+        ("seed_start = -1", "seed_start = -1 is invalid"),
+        ('[[generators]]\nkind = "forest"', "generators[0].kind = 'forest' is invalid: must be one of"),
+        ('[[generators]]\nkind = "gap"\ncolour = 1', "generators[0].colour = 'colour' is invalid: unknown key"),
+        ('[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = "wide"', "generators[0].params.gap_m = 'wide'"),
+        (
+            '[[generators]]\nkind = "gap"\n[generators.params]\ngap_m = [10.0, -1.0]',
+            "generators[0].params.gap_m = -1.0",
+        ),
+        ("[law_params.distance]\nc9 = 1.0", "law_params.distance.c9"),
+        ('[law_params.expansion_rate]\nk_e = "big"', "law_params.expansion_rate.k_e"),
+        ("[levels.windy.actuator]\nmax_yaw_acel = 1.0", "levels.windy.actuator.max_yaw_acel"),
+        ("[levels.windy.actuator]\nmax_yaw_accel = -1.0", "levels.windy.actuator.max_yaw_accel = -1.0"),
+        ("[levels.windy.obstacles]\nradius = 1.0", "levels.windy.obstacles"),
+        ("name = 'a b'", "name = 'a b' is invalid"),
+        ("seeds = [", "is not valid TOML"),
+    ],
+)
 def test_malformed_campaign_files_rejected(tmp_path: Path, capsys, text: str, message: str) -> None:
     path = _write(tmp_path, text)
     assert main([str(path), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
@@ -94,9 +100,16 @@ def test_campaign_file_with_a_byte_order_mark_and_a_spaced_name(tmp_path: Path, 
 
 
 def test_bad_flags_rejected(tmp_path: Path, capsys) -> None:
-    for argv in (["--workers", "0"], ["--generator", "gap", "--set", "gap_m"], ["--record", "some"],
-                 ["--generator", "gap", "--set", "gap_width=3"], ["--summarize", str(tmp_path / "none.csv")],
-                 ["--chunk", "0"], ["--chunk", "some"], ["--chunk", "-2"]):
+    for argv in (
+        ["--workers", "0"],
+        ["--generator", "gap", "--set", "gap_m"],
+        ["--record", "some"],
+        ["--generator", "gap", "--set", "gap_width=3"],
+        ["--summarize", str(tmp_path / "none.csv")],
+        ["--chunk", "0"],
+        ["--chunk", "some"],
+        ["--chunk", "-2"],
+    ):
         assert main([*argv, "--out", str(tmp_path / "out"), "--no-progress"]) == 2, argv
         assert capsys.readouterr().err.startswith("error: ")
 
@@ -107,7 +120,7 @@ def test_guided_chunks_cover_every_episode_once_big_first(n: int, workers: int) 
 
     configs = [{"id": str(i)} for i in range(n)]
     parts = _chunks(configs, None, workers, engine="episode")
-    assert [c for part in parts for c in part] == configs                   # every one, once, in order
+    assert [c for part in parts for c in part] == configs  # every one, once, in order
     sizes = [len(p) for p in parts]
     assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
     # Few tasks, so the per-task cost is paid rarely.
@@ -152,7 +165,7 @@ def test_resume_after_sigkill(tmp_path: Path, reference_table: Path) -> None:
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline:
-            if table.exists() and table.read_text().count("\n") >= 1 + 5:   # header + 5 episodes
+            if table.exists() and table.read_text().count("\n") >= 1 + 5:  # header + 5 episodes
                 break
             time.sleep(0.05)
         else:
@@ -167,8 +180,8 @@ def test_resume_after_sigkill(tmp_path: Path, reference_table: Path) -> None:
     assert done.returncode == 0, done.stderr
     assert f"{27 - len(partial)} episodes run, 27 in" in done.stdout
     ids = [r["id"] for r in read_table(table)]
-    assert len(ids) == len(set(ids)) == 27                      # nothing lost, nothing duplicated
-    assert _rows(table) == _rows(reference_table)               # same as the uninterrupted run
+    assert len(ids) == len(set(ids)) == 27  # nothing lost, nothing duplicated
+    assert _rows(table) == _rows(reference_table)  # same as the uninterrupted run
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert "0 episodes run, 27 in" in again.stdout
 
@@ -176,7 +189,7 @@ def test_resume_after_sigkill(tmp_path: Path, reference_table: Path) -> None:
 def test_partial_last_line_is_cut(tmp_path: Path, reference_table: Path) -> None:
     table = tmp_path / "small.csv"
     lines = reference_table.read_text().splitlines(keepends=True)
-    table.write_text("".join(lines[:4]) + lines[4][:25])          # a kill in the middle of a row
+    table.write_text("".join(lines[:4]) + lines[4][:25])  # a kill in the middle of a row
     spec = spec_from_dict(__import__("tomllib").loads(SMALL))
     written, total = run_campaign(expand(spec), table)
     assert (written, total) == (24, 27)
@@ -215,19 +228,34 @@ def test_workers_exit_when_the_driver_is_killed(tmp_path: Path, backend: str) ->
     if backend == "ray":
         pytest.importorskip("ray")
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "tasks.campaign", str(_write(tmp_path, MANY)), "--out", str(out), "--workers", "2",
-           "--backend", backend, "--chunk", "1", "--no-progress"]   # chunk 1: rows appear at once
-    driver = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+    cmd = [
+        sys.executable,
+        "-m",
+        "tasks.campaign",
+        str(_write(tmp_path, MANY)),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--backend",
+        backend,
+        "--chunk",
+        "1",
+        "--no-progress",
+    ]  # chunk 1: rows appear at once
+    driver = subprocess.Popen(
+        cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     started: list = []
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (
-                (out / "small.csv").exists() and (out / "small.csv").read_text().count("\n") >= 1 + 2):
+            (out / "small.csv").exists() and (out / "small.csv").read_text().count("\n") >= 1 + 2
+        ):
             time.sleep(0.05)
         started = psutil.Process(driver.pid).children(recursive=True)
-        assert len(started) >= 3, started          # the pool's processes, or Ray's, are up and working
-        driver.kill()                              # the driver only, not its process group
+        assert len(started) >= 3, started  # the pool's processes, or Ray's, are up and working
+        driver.kill()  # the driver only, not its process group
         driver.wait(30)
         gone, alive = psutil.wait_procs(started, timeout=30)
         assert alive == [], [(p.pid, p.name()) for p in alive]
@@ -283,8 +311,14 @@ def test_list_shows_every_generator_with_units(capsys) -> None:
 
 
 def test_record_failures_writes_rrd_only_for_failures(tmp_path: Path) -> None:
-    spec = spec_from_dict({"name": "rec", "laws": ["expansion_rate", "distance"], "seeds": 1, "generators": [
-        {"kind": "head_on", "params": {"length_m": 100.0, "speed": 5.0}}]})
+    spec = spec_from_dict(
+        {
+            "name": "rec",
+            "laws": ["expansion_rate", "distance"],
+            "seeds": 1,
+            "generators": [{"kind": "head_on", "params": {"length_m": 100.0, "speed": 5.0}}],
+        }
+    )
     run_campaign(expand(spec), tmp_path / "rec.csv", record="failures", record_dir=str(tmp_path / "rrd"))
     rows = {r["law"]: r for r in read_table(tmp_path / "rec.csv")}
     assert rows["distance"]["success"] == "false" and Path(rows["distance"]["recording"]).stat().st_size > 0
@@ -293,8 +327,13 @@ def test_record_failures_writes_rrd_only_for_failures(tmp_path: Path) -> None:
 
 
 def test_wind_levels_apply_with_the_episode_seed() -> None:
-    spec = spec_from_dict({"seeds": 2, "generators": [{"kind": "head_on"}],
-                           "levels": {"calm": {}, "gusty": {"wind": {"mean": [0.0, 1.0], "turbulence": "light"}}}})
+    spec = spec_from_dict(
+        {
+            "seeds": 2,
+            "generators": [{"kind": "head_on"}],
+            "levels": {"calm": {}, "gusty": {"wind": {"mean": [0.0, 1.0], "turbulence": "light"}}},
+        }
+    )
     gusty = [c for c in expand(spec) if c["level"] == "gusty"]
     scenarios = [build_scenario(c) for c in gusty]
     for c, s in zip(gusty, scenarios):
@@ -359,4 +398,4 @@ def test_a_disturbed_campaign_gives_the_same_table_on_both_engines(tmp_path: Pat
     batch, episode = _rows(tmp_path / "batch.csv"), _rows(tmp_path / "episode.csv")
     assert batch == episode and len(batch) == 1 + len(configs) == 1 + 36
     outcomes = {row[batch[0].index("outcome")] for row in batch[1:]}
-    assert len(outcomes) >= 2, outcomes   # not a vacuous table: episodes end in different ways
+    assert len(outcomes) >= 2, outcomes  # not a vacuous table: episodes end in different ways

@@ -40,8 +40,10 @@ BAD_INPUTS = [
     (["--task", "two_obstacles", "--param", "k_e=abc"], ["param.k_e", "'abc'", "number"]),
     (["--task", "two_obstacles", "--param", "k_e=nan"], ["param.k_e", "'nan'", "finite"]),
     (["--task", "two_obstacles", "--param", "c3=0"], ["param.c3", "0.0", "> 0"]),
-    (["--task", "two_obstacles", "--controller", "angular_width", "--param", "c5_variant=tan"],
-     ["param.c5_variant", "'tan'", "arctan"]),
+    (
+        ["--task", "two_obstacles", "--controller", "angular_width", "--param", "c5_variant=tan"],
+        ["param.c5_variant", "'tan'", "arctan"],
+    ),
     (["--task", "two_obstacles", "--param", "clip_negative_rate=maybe"], ["clip_negative_rate", "'maybe'"]),
     (["--task", "two_obstacles", "--scenario", "x.toml"], ["--scenario", "--task"]),
     ([], ["--task", "--scenario"]),
@@ -55,19 +57,27 @@ BAD_INPUTS = [
     (["--task", "two_obstacles", "--record-rate", "40"], ["--record-rate", "'40'", "divides the control rate"]),
     (["--task", "two_obstacles", "--record-rate", "0"], ["--record-rate", "'0'", "'full'"]),
     (["--task", "two_obstacles", "--record-rate", "fast"], ["--record-rate", "'fast'", "'full'"]),
-    (["--task", "two_obstacles", "--controller", "distance,distance"], ["--controller", "'distance,distance'",
-                                                                        "distinct", "'all'"]),
+    (
+        ["--task", "two_obstacles", "--controller", "distance,distance"],
+        ["--controller", "'distance,distance'", "distinct", "'all'"],
+    ),
     (["--task", "two_obstacles", "--controller", "distance,"], ["--controller", "'distance,'", "distinct"]),
-    (["--task", "two_obstacles", "--controller", "distance,expansion"], ["controller", "'expansion'",
-                                                                         "expansion_rate"]),
+    (
+        ["--task", "two_obstacles", "--controller", "distance,expansion"],
+        ["controller", "'expansion'", "expansion_rate"],
+    ),
     (["--task", "two_obstacles", "--controller", "all", "--summary", "s.json"], ["--summary", "laws", "--out"]),
     (["--task", "two_obstacles", "--controller", "all", "--param", "k_x=1"], ["param.k_x", "unknown parameter"]),
-    (["--task", "two_obstacles", "--connect", "127.0.0.1:9876"],
-     ["--connect", "'127.0.0.1:9876'", "rerun+http://HOST:PORT/proxy"]),
+    (
+        ["--task", "two_obstacles", "--connect", "127.0.0.1:9876"],
+        ["--connect", "'127.0.0.1:9876'", "rerun+http://HOST:PORT/proxy"],
+    ),
     (["--task", "two_obstacles", "--connect", "rerun+http://127.0.0.1:9876"], ["--connect", "HOST:PORT/proxy"]),
     (["--task", "two_obstacles", "--spawn", "--live-timeout", "0"], ["--live-timeout", "0.0", "> 0"]),
-    (["--task", "two_obstacles", "--connect", "rerun+http://127.0.0.1:9/proxy", "--live-timeout", "nan"],
-     ["--live-timeout", "nan"]),
+    (
+        ["--task", "two_obstacles", "--connect", "rerun+http://127.0.0.1:9/proxy", "--live-timeout", "nan"],
+        ["--live-timeout", "nan"],
+    ),
 ]
 
 
@@ -84,13 +94,18 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(args, needles, tmp_p
     assert not out.exists()
 
 
-@pytest.mark.parametrize("content,needles", [
-    ("[goal]\nposition = [1000.0, 0.0]\n[uav]\nspeed = -1.0\n", ["uav.speed", "-1.0", "> 0"]),
-    ("[goal]\nposition = [1000.0, 0.0\n", ["not valid TOML"]),
-    ("[uav]\nspeed = 1.0\n", ["goal", "required"]),
-    ("[goal]\nposition = [1000.0, 0.0]\n[[obstacles]]\nposition = [500.0, 0.0]\nradius = 10.0\nradious = 3\n",
-     ["obstacles[0].radious", "allowed keys"]),
-])
+@pytest.mark.parametrize(
+    "content,needles",
+    [
+        ("[goal]\nposition = [1000.0, 0.0]\n[uav]\nspeed = -1.0\n", ["uav.speed", "-1.0", "> 0"]),
+        ("[goal]\nposition = [1000.0, 0.0\n", ["not valid TOML"]),
+        ("[uav]\nspeed = 1.0\n", ["goal", "required"]),
+        (
+            "[goal]\nposition = [1000.0, 0.0]\n[[obstacles]]\nposition = [500.0, 0.0]\nradius = 10.0\nradious = 3\n",
+            ["obstacles[0].radious", "allowed keys"],
+        ),
+    ],
+)
 def test_bad_scenario_file_exits_2(content, needles, tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(content)
@@ -113,13 +128,18 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs L
 
 
 @needs_proc
-@pytest.mark.parametrize("flags, flag", [(["--out", "/proc/uav-mj-x"], "--out"),
-                                         (["--out", "/proc/uav-mj-x/deeper"], "--out"),
-                                         (["--summary", "/proc/uav-mj-x.json"], "--summary")])
+@pytest.mark.parametrize(
+    "flags, flag",
+    [
+        (["--out", "/proc/uav-mj-x"], "--out"),
+        (["--out", "/proc/uav-mj-x/deeper"], "--out"),
+        (["--summary", "/proc/uav-mj-x.json"], "--summary"),
+    ],
+)
 def test_unwritable_output_is_refused_before_flying(flags, flag, tmp_path, capsys):
     args = ["--task", "single_obstacle", "--out", str(tmp_path / "o"), *flags]
     code, stdout, stderr = run_cli(args, capsys)
-    assert code == 2 and stdout == ""                        # no summary printed: nothing was flown
+    assert code == 2 and stdout == ""  # no summary printed: nothing was flown
     assert stderr.startswith(f"error: {flag} '/proc/uav-mj-x") and "not writable" in stderr
     assert len(stderr.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
@@ -127,8 +147,10 @@ def test_unwritable_output_is_refused_before_flying(flags, flag, tmp_path, capsy
 
 
 @needs_proc
-@pytest.mark.parametrize("module, extra", [("tasks.campaign", ["--generator", "head_on", "--seeds", "1"]),
-                                           ("tasks.report", ["--no-campaign"])])
+@pytest.mark.parametrize(
+    "module, extra",
+    [("tasks.campaign", ["--generator", "head_on", "--seeds", "1"]), ("tasks.report", ["--no-campaign"])],
+)
 def test_campaign_and_report_refuse_an_unwritable_out(module, extra, capsys):
     main_of = __import__(module, fromlist=["main"]).main
     assert main_of([*extra, "--out", "/proc/uav-mj-x"]) == 2
@@ -146,12 +168,29 @@ def test_writable_out_leaves_no_probe_and_creates_nothing_before_flying(tmp_path
 def test_list_shows_tasks_laws_parameters_and_units(capsys):
     code, out, _ = run_cli(["--list"], capsys)
     assert code == 0
-    for needle in ("two_obstacles", "single_obstacle", "size_error", "expansion_rate", "angular_width",
-                   "distance", "k_e = 200.0 [s]", "c4 = 0.025 [1/m]", "b = 5.5 [1/s]",
-                   # the baselines of issue 14, with units; the oracle marked privileged
-                   "  straight ", "  tau_saccade ", "tau_c = 20.0 [s]", "saccade_rate = 1.0 [rad/s]",
-                   "  collision_cone ", "margin_m = 5.0 [m]", "  follow_gap ", "alpha_m = 50.0 [m]",
-                   "  oracle_vo ", "privileged: sees true ranges", "horizon_s = 20.0 [s]"):
+    for needle in (
+        "two_obstacles",
+        "single_obstacle",
+        "size_error",
+        "expansion_rate",
+        "angular_width",
+        "distance",
+        "k_e = 200.0 [s]",
+        "c4 = 0.025 [1/m]",
+        "b = 5.5 [1/s]",
+        # the baselines of issue 14, with units; the oracle marked privileged
+        "  straight ",
+        "  tau_saccade ",
+        "tau_c = 20.0 [s]",
+        "saccade_rate = 1.0 [rad/s]",
+        "  collision_cone ",
+        "margin_m = 5.0 [m]",
+        "  follow_gap ",
+        "alpha_m = 50.0 [m]",
+        "  oracle_vo ",
+        "privileged: sees true ranges",
+        "horizon_s = 20.0 [s]",
+    ):
         assert needle in out
 
 
@@ -159,12 +198,35 @@ def test_run_writes_summary_with_the_contract_keys(tmp_path, capsys):
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
     summary = tmp_path / "s.json"
-    code, out, _ = run_cli(["--scenario", str(path), "--no-record", "--out", str(tmp_path / "o"),
-                            "--summary", str(summary), "--param", "k_e=150"], capsys)
+    code, out, _ = run_cli(
+        [
+            "--scenario",
+            str(path),
+            "--no-record",
+            "--out",
+            str(tmp_path / "o"),
+            "--summary",
+            str(summary),
+            "--param",
+            "k_e=150",
+        ],
+        capsys,
+    )
     assert code == 0
     data = json.loads(summary.read_text())
-    for key in ("task", "controller", "params", "outcome", "time_s", "path_length_m", "max_heading_deviation_deg",
-                "safety_violated", "obstacles", "recording", "versions"):
+    for key in (
+        "task",
+        "controller",
+        "params",
+        "outcome",
+        "time_s",
+        "path_length_m",
+        "max_heading_deviation_deg",
+        "safety_violated",
+        "obstacles",
+        "recording",
+        "versions",
+    ):
         assert key in data
     assert data["task"] == "short" and data["controller"] == "expansion_rate"
     assert data["params"]["k_e"] == 150.0 and data["recording"] is None
@@ -177,8 +239,14 @@ def test_run_writes_summary_with_the_contract_keys(tmp_path, capsys):
 
 def test_subprocess_bad_input_has_no_traceback(tmp_path):
     env = dict(os.environ, MUJOCO_GL="egl", CI="1")
-    proc = subprocess.run([sys.executable, "-m", "tasks.run", "--task", "nope", "--out", str(tmp_path / "o")],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "tasks.run", "--task", "nope", "--out", str(tmp_path / "o")],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
@@ -190,18 +258,47 @@ def test_rendered_run_reports_camera_and_perception(tmp_path, capsys):
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
     summary = tmp_path / "s.json"
-    code, out, _ = run_cli(["--scenario", str(path), "--out", str(tmp_path / "o"), "--summary", str(summary),
-                            "--sensor", "rendered", "--resolution", "64", "--sensor-rate", "10",
-                            "--estimator", "kalman"], capsys)
+    code, out, _ = run_cli(
+        [
+            "--scenario",
+            str(path),
+            "--out",
+            str(tmp_path / "o"),
+            "--summary",
+            str(summary),
+            "--sensor",
+            "rendered",
+            "--resolution",
+            "64",
+            "--sensor-rate",
+            "10",
+            "--estimator",
+            "kalman",
+        ],
+        capsys,
+    )
     assert code == 0
     data = json.loads(summary.read_text())
-    assert data["sensor"] == {"mode": "rendered", "rate_hz": 10.0, "estimator": "kalman", "resolution_px": 64,
-                              "faces": 4, "estimator_process_noise": 1e-9, "estimator_width_noise_rad": 1 / 64}
+    assert data["sensor"] == {
+        "mode": "rendered",
+        "rate_hz": 10.0,
+        "estimator": "kalman",
+        "resolution_px": 64,
+        "faces": 4,
+        "estimator_process_noise": 1e-9,
+        "estimator_width_noise_rad": 1 / 64,
+    }
     p = data["obstacles"][0]["perception"]
-    assert set(p) == {"frames", "width_bias_deg", "width_std_deg", "bearing_bias_deg", "bearing_std_deg",
-                      "expansion_rate_rmse_deg_s"}
+    assert set(p) == {
+        "frames",
+        "width_bias_deg",
+        "width_std_deg",
+        "bearing_bias_deg",
+        "bearing_std_deg",
+        "expansion_rate_rmse_deg_s",
+    }
     assert p["frames"] > 10
-    pixel_deg = 90.0 / 64 * 2                     # widths within a (centre) pixel or two at 64 px per face
+    pixel_deg = 90.0 / 64 * 2  # widths within a (centre) pixel or two at 64 px per face
     assert abs(p["width_bias_deg"]) < pixel_deg and p["width_std_deg"] < pixel_deg
     assert abs(p["bearing_bias_deg"]) < pixel_deg / 2 and p["bearing_std_deg"] < pixel_deg / 2
     assert "camera: rendered 64 px x 4 faces at 10 Hz, estimator kalman" in out
@@ -212,8 +309,10 @@ def test_geometric_run_reports_exact_perception(tmp_path, capsys):
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
     summary = tmp_path / "s.json"
-    assert run_cli(["--scenario", str(path), "--no-record", "--out", str(tmp_path), "--summary", str(summary)],
-                   capsys)[0] == 0
+    assert (
+        run_cli(["--scenario", str(path), "--no-record", "--out", str(tmp_path), "--summary", str(summary)], capsys)[0]
+        == 0
+    )
     data = json.loads(summary.read_text())
     assert data["sensor"] == {"mode": "geometric", "rate_hz": 20.0, "estimator": "finite_difference"}
     p = data["obstacles"][0]["perception"]
@@ -230,14 +329,27 @@ def test_controller_all_writes_one_recording_and_a_summary_per_law(tmp_path, cap
     from test_recording import _column, _read, _scalars
 
     out = tmp_path / "o"
-    code, stdout, _ = run_cli(["--scenario", str(_short(tmp_path)), "--controller", "all", "--out", str(out),
-                               "--param", "k_e=150", "--param", "c4=0.03"], capsys)
+    code, stdout, _ = run_cli(
+        [
+            "--scenario",
+            str(_short(tmp_path)),
+            "--controller",
+            "all",
+            "--out",
+            str(out),
+            "--param",
+            "k_e=150",
+            "--param",
+            "c4=0.03",
+        ],
+        capsys,
+    )
     assert code == 0
     (rrd,) = out.glob("*.rrd")
     assert rrd.name.startswith("short_compare_")
     from controllers.registry import LAWS
 
-    laws = sorted(LAWS)   # "all" is every registered law: the paper's three and the baselines
+    laws = sorted(LAWS)  # "all" is every registered law: the paper's three and the baselines
     summaries = {json.loads(p.read_text())["controller"]: json.loads(p.read_text()) for p in out.glob("*.json")}
     assert sorted(summaries) == sorted(laws)
     for law, data in summaries.items():
@@ -265,10 +377,23 @@ def test_comma_list_flies_the_given_laws_and_record_rate_full_keeps_every_row(tm
     from test_recording import _read, _scalars
 
     out = tmp_path / "o"
-    assert run_cli(["--scenario", str(_short(tmp_path)), "--controller", "distance, expansion_rate",
-                    "--record-rate", "full", "--out", str(out)], capsys)[0] == 0
-    assert sorted(json.loads(p.read_text())["controller"] for p in out.glob("*.json")) == \
-        ["distance", "expansion_rate"]
+    assert (
+        run_cli(
+            [
+                "--scenario",
+                str(_short(tmp_path)),
+                "--controller",
+                "distance, expansion_rate",
+                "--record-rate",
+                "full",
+                "--out",
+                str(out),
+            ],
+            capsys,
+        )[0]
+        == 0
+    )
+    assert sorted(json.loads(p.read_text())["controller"] for p in out.glob("*.json")) == ["distance", "expansion_rate"]
     (rrd,) = out.glob("*.rrd")
     data = _read(rrd)
     steps = round(json.loads(next(out.glob("*_distance_*.json")).read_text())["time_s"] / 0.05) + 1
@@ -282,8 +407,7 @@ def test_record_rate_sets_the_rate_of_the_recording(tmp_path, capsys):
     rows = {}
     for rate in ("full", "1"):
         out = tmp_path / rate
-        assert run_cli(["--scenario", str(_short(tmp_path)), "--record-rate", rate, "--out", str(out)],
-                       capsys)[0] == 0
+        assert run_cli(["--scenario", str(_short(tmp_path)), "--record-rate", rate, "--out", str(out)], capsys)[0] == 0
         t, _ = _scalars(_read(next(out.glob("*.rrd"))), "state/heading")
         rows[rate] = t
     np.testing.assert_allclose(np.diff(rows["full"]), 0.05, atol=1e-9)
@@ -297,9 +421,14 @@ def test_the_cli_default_rate_is_the_recordings():
     assert RECORD_RATE_HZ == recording.RECORD_RATE_HZ
 
 
-@pytest.mark.parametrize("flags, needle", [(["--out", "{f}"], "--out '{f}' is a file, not a folder"),
-                                           (["--out", "{f}/sub"], "--out '{f}/sub' cannot be made: '{f}' is a file"),
-                                           (["--summary", "{f}/s.json"], "--summary '{f}/s.json' cannot be made")])
+@pytest.mark.parametrize(
+    "flags, needle",
+    [
+        (["--out", "{f}"], "--out '{f}' is a file, not a folder"),
+        (["--out", "{f}/sub"], "--out '{f}/sub' cannot be made: '{f}' is a file"),
+        (["--summary", "{f}/s.json"], "--summary '{f}/s.json' cannot be made"),
+    ],
+)
 def test_output_under_a_file_is_refused(flags, needle, tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
@@ -311,24 +440,31 @@ def test_output_under_a_file_is_refused(flags, needle, tmp_path, capsys):
 def test_resolution_with_the_geometric_camera_warns_in_one_line(tmp_path, capsys):
     path = tmp_path / "short.toml"
     path.write_text(SHORT)
-    code, _, stderr = run_cli(["--scenario", str(path), "--resolution", "128", "--no-record",
-                               "--out", str(tmp_path / "o")], capsys)
+    code, _, stderr = run_cli(
+        ["--scenario", str(path), "--resolution", "128", "--no-record", "--out", str(tmp_path / "o")], capsys
+    )
     assert code == 0
-    assert stderr.splitlines() == ["warning: --resolution 128 has no effect with the geometric camera "
-                                   "(add --sensor rendered to render images)"]
+    assert stderr.splitlines() == [
+        "warning: --resolution 128 has no effect with the geometric camera (add --sensor rendered to render images)"
+    ]
     summary = json.loads(next((tmp_path / "o").glob("*.json")).read_text())
     assert summary["sensor"]["mode"] == "geometric" and "resolution_px" not in summary["sensor"]
 
 
-
 # ------------------------------------------------------------------------------------------- live streaming
+
 
 def _fly(args: list[str], tmp_path: Path, env: dict | None = None) -> subprocess.CompletedProcess:
     """The command line as a user runs it; the timeout is only a backstop against a hang."""
     env = {**os.environ, "MUJOCO_GL": "egl", "CI": "1", **(env or {})}
-    return subprocess.run([sys.executable, "-m", "tasks.run", "--task", "single_obstacle", "--out",
-                           str(tmp_path / "o"), *args], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "tasks.run", "--task", "single_obstacle", "--out", str(tmp_path / "o"), *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def _free_port() -> int:
@@ -356,9 +492,14 @@ def test_connect_to_no_viewer_flies_and_writes_both_files(tmp_path):
 
 def test_spawn_without_a_display_flies_and_writes_both_files(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")}
-    proc = subprocess.run([sys.executable, "-m", "tasks.run", "--task", "single_obstacle", "--spawn", "--out",
-                           str(tmp_path / "o")], cwd=ROOT, env={**env, "MUJOCO_GL": "egl", "CI": "1"},
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "tasks.run", "--task", "single_obstacle", "--spawn", "--out", str(tmp_path / "o")],
+        cwd=ROOT,
+        env={**env, "MUJOCO_GL": "egl", "CI": "1"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     _one_warning_and_both_files(proc, tmp_path, "live view off")
 
 
@@ -387,8 +528,9 @@ def _interrupt(*args, **kwargs):
     raise KeyboardInterrupt
 
 
-@pytest.mark.parametrize("where", ["uav_mj.episode.run_episode", "uav_mj.outputs.rrd._send_episode",
-                                   "uav_mj.outputs.summary.write_json"])
+@pytest.mark.parametrize(
+    "where", ["uav_mj.episode.run_episode", "uav_mj.outputs.rrd._send_episode", "uav_mj.outputs.summary.write_json"]
+)
 def test_ctrl_c_at_any_stage_leaves_no_output(where, tmp_path, capsys, monkeypatch):
     """Ctrl-C while flying, while saving the recording, or while writing the summary: one line, exit 130, and
     neither file (not a finished .rrd without its summary, nor a temporary file)."""
@@ -396,7 +538,7 @@ def test_ctrl_c_at_any_stage_leaves_no_output(where, tmp_path, capsys, monkeypat
     monkeypatch.setattr(__import__(module, fromlist=[name]), name, _interrupt)
     try:
         code, stdout, stderr = run_cli(["--task", "single_obstacle", "--out", str(tmp_path / "o")], capsys)
-    except KeyboardInterrupt:   # let through, it would stop the whole test session
+    except KeyboardInterrupt:  # let through, it would stop the whole test session
         pytest.fail("Ctrl-C escaped the command (a traceback for the user)")
     assert code == 130 and stderr == "interrupted\n" and stdout == ""
     assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []

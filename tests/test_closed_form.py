@@ -14,10 +14,9 @@ import numpy as np
 import pytest
 
 from tasks import checks
-from uav_mj.closed_form import (last_moment_distance, mean_relative_speed, no_contact_probability,
-                                optical_tau_ratio)
+from uav_mj.closed_form import last_moment_distance, mean_relative_speed, no_contact_probability, optical_tau_ratio
 
-Z = 3.29   # two-sided 99.9 % normal quantile
+Z = 3.29  # two-sided 99.9 % normal quantile
 
 
 def within_sampling_error(check: checks.Check) -> None:
@@ -29,7 +28,7 @@ def within_sampling_error(check: checks.Check) -> None:
 def test_straight_flight_through_a_poisson_field_survives_with_the_linear_contact_distribution():
     check = checks.poisson_check(400, seed_start=1000)
     within_sampling_error(check)
-    assert 0.3 < check.points[-1].expected < 0.7           # the formula is tested where it is informative
+    assert 0.3 < check.points[-1].expected < 0.7  # the formula is tested where it is informative
 
 
 def test_moving_cylinders_of_random_heading_are_met_at_the_kinetic_rate():
@@ -46,12 +45,12 @@ def test_tau_saccade_clears_a_cylinder_dead_ahead_iff_the_last_moment_formula_sa
     cases = [checks.last_moment_case(rng) for _ in range(24)]
     records = checks.fly([c[0] for c in cases], [c[1] for c in cases], "", False)
     decided = 0
-    for record, (_, (law, params), a, r_turn) in zip(records, cases):
+    for record, (_, (_law, params), a, r_turn) in zip(records, cases):
         margin, cleared = checks.saccade_outcome(record, a, r_turn, params.b)
         if abs(margin) > 0.3:
             assert cleared == (margin > 0), (margin, a, r_turn)
             decided += 1
-    assert decided >= 20 and 4 <= sum(r.outcome == "collision" for r in records) <= 20   # both ways, often
+    assert decided >= 20 and 4 <= sum(r.outcome == "collision" for r in records) <= 20  # both ways, often
 
 
 def test_theta_over_theta_dot_tends_to_range_over_closing_speed_on_every_estimator():

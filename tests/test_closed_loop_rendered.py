@@ -67,22 +67,28 @@ def test_size_error_does_not_change_the_rendered_flight():
 
 def test_rendered_episodes_are_bit_identical_and_recorded_with_the_camera(tmp_path: Path):
     s = TASKS["two_obstacles"]
-    scenario = replace(s, sensor=replace(s.sensor, mode="rendered", resolution=64, rate_hz=5.0),
-                       sim=replace(s.sim, time_limit_s=30.0))
+    scenario = replace(
+        s, sensor=replace(s.sensor, mode="rendered", resolution=64, rate_hz=5.0), sim=replace(s.sim, time_limit_s=30.0)
+    )
     env = make_environment(scenario, LAW.policy(LAW.Params()))
     first, second = run_episode(env), run_episode(env)
     for name in ("xy", "width", "bearing", "width_rate", "visible", "camera", "camera_time"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name), err_msg=name)
-    assert first.camera.shape == (16, 60, 360)               # every 2 s from t = 0
-    assert set(np.unique(first.camera)) == {0, 1, 2}          # both obstacles ahead
+    assert first.camera.shape == (16, 60, 360)  # every 2 s from t = 0
+    assert set(np.unique(first.camera)) == {0, 1, 2}  # both obstacles ahead
     path = save_recording(first, tmp_path / "r.rrd", controller=LAW.name, params={})
     from rerun.chunk import RrdReader
 
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="RRD file has no footer")
         entities = {chunk.entity_path for chunk in RrdReader(path).stream()}
-    assert {"/camera", "/camera/panorama", "/camera/ticks", "/sensor/obstacle_1/width/estimate",
-            "/sensor/obstacle_1/width/truth"} <= entities
+    assert {
+        "/camera",
+        "/camera/panorama",
+        "/camera/ticks",
+        "/sensor/obstacle_1/width/estimate",
+        "/sensor/obstacle_1/width/truth",
+    } <= entities
     assert path.stat().st_size < 2_000_000
     # Azimuth ticks relative to the heading under the panorama (column c spans azimuth 180 - c .. 179 - c deg).
     with warnings.catch_warnings():
@@ -91,8 +97,13 @@ def test_rendered_episodes_are_bit_identical_and_recorded_with_the_camera(tmp_pa
     batch = next(b for b in ticks if "Points2D:labels" in b.schema.names)
     labels = batch.column("Points2D:labels").flatten().to_pylist()
     x = np.array(batch.column("Points2D:positions").flatten().flatten().to_pylist()).reshape(-1, 2)[:, 0]
-    assert dict(zip(labels, x)) == {"+180°": 0.0, "+90° left": 90.0, "0° ahead": 180.0, "−90° right": 270.0,
-                                    "−180°": 360.0}
+    assert dict(zip(labels, x)) == {
+        "+180°": 0.0,
+        "+90° left": 90.0,
+        "0° ahead": 180.0,
+        "−90° right": 270.0,
+        "−180°": 360.0,
+    }
 
 
 @pytest.mark.heavy
@@ -102,4 +113,4 @@ def test_defaults_fly_two_obstacles_like_the_geometric_camera(paper_runs):
     assert_like_geometric(record, paper_runs["two_obstacles", LAW.name].record)
     g = evaluate(paper_runs["two_obstacles", LAW.name].record)
     for o, og in zip(evaluate(record).obstacles, g.obstacles):
-        assert abs(o.min_distance_m - og.min_distance_m) <= 0.03 * og.min_distance_m   # measured: within 1 %
+        assert abs(o.min_distance_m - og.min_distance_m) <= 0.03 * og.min_distance_m  # measured: within 1 %

@@ -39,25 +39,33 @@ BAD_TOML = [
     ({"wind": {"turbulence": "custom", "length_m": [100.0, 100.0]}}, ["wind.sigma_mps", "required", "custom"]),
     ({"wind": {"turbulence": "custom", "sigma_mps": [1.0, 1.0]}}, ["wind.length_m", "required", "custom"]),
     ({"wind": {"turbulence": "light", "sigma_mps": [1.0, 1.0]}}, ["wind.sigma_mps", "only allowed", "custom"]),
-    ({"wind": {"turbulence": "custom", "sigma_mps": [0.0, 1.0], "length_m": [1.0, 1.0]}},
-     ["wind.sigma_mps[0]", "> 0"]),
-    ({"wind": {"turbulence": "custom", "sigma_mps": [1.0, 1.0], "length_m": [1.0, -1.0]}},
-     ["wind.length_m[1]", "> 0"]),
+    ({"wind": {"turbulence": "custom", "sigma_mps": [0.0, 1.0], "length_m": [1.0, 1.0]}}, ["wind.sigma_mps[0]", "> 0"]),
+    ({"wind": {"turbulence": "custom", "sigma_mps": [1.0, 1.0], "length_m": [1.0, -1.0]}}, ["wind.length_m[1]", "> 0"]),
     ({"wind": {"shear_per_s": [1.0, 2.0]}}, ["wind.shear_per_s[0]", "two finite numbers"]),
     ({"wind": {"shear_per_s": [[0.0, 0.0]]}}, ["wind.shear_per_s", "2x2"]),
     ({"wind": {"speed": 3.0}}, ["wind.speed", "allowed keys", "mean", "turbulence"]),
     ({"wind": {"gusts": {"start_s": 1.0}}}, ["wind.gusts", "array of tables"]),
     ({"wind": {"gusts": [{"duration_s": 1.0, "amplitude": [1.0, 0.0]}]}}, ["wind.gusts[0].start_s", "required"]),
-    ({"wind": {"gusts": [{"start_s": -1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0]}]}},
-     ["wind.gusts[0].start_s", ">= 0"]),
-    ({"wind": {"gusts": [{"start_s": 1.0, "duration_s": 0.0, "amplitude": [1.0, 0.0]}]}},
-     ["wind.gusts[0].duration_s", "> 0"]),
-    ({"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": 1.0}]}},
-     ["wind.gusts[0].amplitude", "two finite numbers"]),
-    ({"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0], "shape": "sine"}]}},
-     ["wind.gusts[0].shape", "'sine'", "one_minus_cos", "ramp", "step"]),
-    ({"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0], "peak": 2}]}},
-     ["wind.gusts[0].peak", "allowed keys"]),
+    (
+        {"wind": {"gusts": [{"start_s": -1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0]}]}},
+        ["wind.gusts[0].start_s", ">= 0"],
+    ),
+    (
+        {"wind": {"gusts": [{"start_s": 1.0, "duration_s": 0.0, "amplitude": [1.0, 0.0]}]}},
+        ["wind.gusts[0].duration_s", "> 0"],
+    ),
+    (
+        {"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": 1.0}]}},
+        ["wind.gusts[0].amplitude", "two finite numbers"],
+    ),
+    (
+        {"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0], "shape": "sine"}]}},
+        ["wind.gusts[0].shape", "'sine'", "one_minus_cos", "ramp", "step"],
+    ),
+    (
+        {"wind": {"gusts": [{"start_s": 1.0, "duration_s": 1.0, "amplitude": [1.0, 0.0], "peak": 2}]}},
+        ["wind.gusts[0].peak", "allowed keys"],
+    ),
 ]
 
 
@@ -107,12 +115,31 @@ def test_bad_disturbance_flag_exits_2_with_one_line(flags, needles, tmp_path, ca
 
 def test_summary_records_seed_and_disturbances_and_recording_shows_wind(tmp_path, capsys):
     path = tmp_path / "s.toml"
-    path.write_text('name = "windy"\nseed = 3\n[goal]\nposition = [300.0, 0.0]\n[uav]\nspeed = 20.0\n'
-                    '[sim]\ntime_limit_s = 5.0\n[[wind.gusts]]\nstart_s = 1.0\nduration_s = 2.0\n'
-                    'amplitude = [0.0, 3.0]\n')
-    code = main(["--scenario", str(path), "--wind", "0.5,-0.5", "--turbulence", "light", "--lag", "0.1",
-                 "--delay", "0.05", "--seed", "11", "--out", str(tmp_path / "out"), "--summary",
-                 str(tmp_path / "s.json")])
+    path.write_text(
+        'name = "windy"\nseed = 3\n[goal]\nposition = [300.0, 0.0]\n[uav]\nspeed = 20.0\n'
+        "[sim]\ntime_limit_s = 5.0\n[[wind.gusts]]\nstart_s = 1.0\nduration_s = 2.0\n"
+        "amplitude = [0.0, 3.0]\n"
+    )
+    code = main(
+        [
+            "--scenario",
+            str(path),
+            "--wind",
+            "0.5,-0.5",
+            "--turbulence",
+            "light",
+            "--lag",
+            "0.1",
+            "--delay",
+            "0.05",
+            "--seed",
+            "11",
+            "--out",
+            str(tmp_path / "out"),
+            "--summary",
+            str(tmp_path / "s.json"),
+        ]
+    )
     assert code == 0
     data = json.loads((tmp_path / "s.json").read_text())
     assert data["seed"] == 11

@@ -26,8 +26,14 @@ def test_a_stale_table_is_found(tmp_path):
 
 def test_every_declared_key_is_in_the_tables():
     text = docs_tables.scenario_keys() + docs_tables.law_params() + docs_tables.generator_params()
-    for needle in ("`[sensor] dropout_prob`", "`[[wind.gusts]] shape`", "`k_e`", "`c5_variant`", "`density_per_km2`",
-                   "**`moving_field`**"):
+    for needle in (
+        "`[sensor] dropout_prob`",
+        "`[[wind.gusts]] shape`",
+        "`k_e`",
+        "`c5_variant`",
+        "`density_per_km2`",
+        "**`moving_field`**",
+    ):
         assert needle in text
 
 
@@ -36,8 +42,12 @@ def test_the_readme_is_a_front_door():
 
 
 def test_no_file_cites_notes_outside_the_repo():
-    word = "NO" + "TES"   # the shared notes file is not part of the repo: what a reader needs is in docs/
+    word = "NO" + "TES"  # the shared notes file is not part of the repo: what a reader needs is in docs/
     tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    cites = [f for f in tracked if f.endswith((".py", ".md", ".toml", ".xml"))
-             and word in (ROOT / f).read_text(encoding="utf-8", errors="replace")]
+    cites = [
+        f
+        for f in tracked
+        if f.endswith((".py", ".md", ".toml", ".xml"))
+        and word in (ROOT / f).read_text(encoding="utf-8", errors="replace")
+    ]
     assert cites == []

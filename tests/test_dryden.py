@@ -12,8 +12,15 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from uav_mj.disturbances.dryden import (Dryden, DrydenParams, longitudinal_correlation, longitudinal_psd, low_altitude,
-                           transverse_correlation, transverse_psd)
+from uav_mj.disturbances.dryden import (
+    Dryden,
+    DrydenParams,
+    longitudinal_correlation,
+    longitudinal_psd,
+    low_altitude,
+    transverse_correlation,
+    transverse_psd,
+)
 from uav_mj.randomness import stream
 
 L = 100.0
@@ -66,8 +73,8 @@ def test_correlation_at_several_lags(name, ds, request):
 
 def test_psd_in_bands(fine):
     ds = L / 10
-    f, s = welch(fine, fs=1 / ds, nperseg=4096, axis=0)   # one-sided, per (cycle/m)
-    omega, phi = 2 * np.pi * f, s / (2 * np.pi)            # per (rad/m): integral over omega is sigma^2
+    f, s = welch(fine, fs=1 / ds, nperseg=4096, axis=0)  # one-sided, per (cycle/m)
+    omega, phi = 2 * np.pi * f, s / (2 * np.pi)  # per (rad/m): integral over omega is sigma^2
     for lo, hi in ((0.1, 0.3), (0.3, 0.6), (0.6, 1.0), (1.0, 2.0), (2.0, 5.0)):
         band = (omega >= lo / L) & (omega < hi / L)
         assert band.sum() >= 3

@@ -36,8 +36,9 @@ FAST = dict(model="fixed_wing", roll_time_constant_s=0.0, max_roll_rate_deg_s=1e
 
 
 def fixed_wing(speed: float = 15.0, **uav) -> Scenario:
-    return Scenario(goal=Goal(position=(1e5, 0.0)), uav=Uav(speed=speed, model="fixed_wing", **uav),
-                    sim=Sim(time_limit_s=40.0))
+    return Scenario(
+        goal=Goal(position=(1e5, 0.0)), uav=Uav(speed=speed, model="fixed_wing", **uav), sim=Sim(time_limit_s=40.0)
+    )
 
 
 def fly_open(scenario: Scenario, accel) -> object:
@@ -48,6 +49,7 @@ def fly_open(scenario: Scenario, accel) -> object:
         t = k[0] * scenario.sim.control_period_s
         k[0] += 1
         return accel(t)
+
     return run_episode(make_environment(scenario), agent)
 
 
@@ -60,17 +62,24 @@ def circle_radius(xy: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------------------------------- validation
 
-@pytest.mark.parametrize("data, words", [
-    ({"uav": {"model": "glider"}}, ["uav.model", "glider", "fixed_wing", "unicycle"]),
-    ({"uav": {"max_bank_deg": 30.0}}, ["uav.max_bank_deg", "only for uav.model = 'fixed_wing'"]),
-    ({"uav": {"roll_time_constant_s": 0.5}}, ["uav.roll_time_constant_s", "only for"]),
-    ({"uav": {"model": "fixed_wing", "max_bank_deg": 90.0}}, ["uav.max_bank_deg", "(0, 90)"]),
-    ({"uav": {"model": "fixed_wing", "roll_time_constant_s": -0.1}}, ["uav.roll_time_constant_s", ">= 0"]),
-    ({"uav": {"model": "fixed_wing", "max_roll_rate_deg_s": 0.0}}, ["uav.max_roll_rate_deg_s", "> 0"]),
-    ({"uav": {"model": "fixed_wing"}, "actuator": {"max_bank_deg": 20.0}}, ["actuator.max_bank_deg", "uav.max_bank_deg"]),
-    ({"uav": {"model": "fixed_wing"}, "actuator": {"lag_s": 0.2}}, ["actuator.lag_s", "roll_time_constant_s"]),
-    ({"sensor": {"roll_compensation": "yes"}}, ["sensor.roll_compensation", "true or false"]),
-])
+
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ({"uav": {"model": "glider"}}, ["uav.model", "glider", "fixed_wing", "unicycle"]),
+        ({"uav": {"max_bank_deg": 30.0}}, ["uav.max_bank_deg", "only for uav.model = 'fixed_wing'"]),
+        ({"uav": {"roll_time_constant_s": 0.5}}, ["uav.roll_time_constant_s", "only for"]),
+        ({"uav": {"model": "fixed_wing", "max_bank_deg": 90.0}}, ["uav.max_bank_deg", "(0, 90)"]),
+        ({"uav": {"model": "fixed_wing", "roll_time_constant_s": -0.1}}, ["uav.roll_time_constant_s", ">= 0"]),
+        ({"uav": {"model": "fixed_wing", "max_roll_rate_deg_s": 0.0}}, ["uav.max_roll_rate_deg_s", "> 0"]),
+        (
+            {"uav": {"model": "fixed_wing"}, "actuator": {"max_bank_deg": 20.0}},
+            ["actuator.max_bank_deg", "uav.max_bank_deg"],
+        ),
+        ({"uav": {"model": "fixed_wing"}, "actuator": {"lag_s": 0.2}}, ["actuator.lag_s", "roll_time_constant_s"]),
+        ({"sensor": {"roll_compensation": "yes"}}, ["sensor.roll_compensation", "true or false"]),
+    ],
+)
 def test_bad_vehicle_settings_are_rejected_naming_field_value_and_rule(data, words):
     with pytest.raises(ValidationError) as err:
         scenario_from_dict({"goal": {"position": [100.0, 0.0]}, **data})
@@ -85,18 +94,20 @@ def test_defaults_and_the_unicycle_are_untouched():
     world = world_module.build(unicycle)
     assert world.model.nq == 3 and world.model.nu == 3 and not world.layout.fixed_wing
     assert world_module.dynamics_key(unicycle) != world_module.dynamics_key(
-        replace(unicycle, uav=replace(unicycle.uav, model="fixed_wing")))
+        replace(unicycle, uav=replace(unicycle.uav, model="fixed_wing"))
+    )
 
 
 # ---------------------------------------------------------------------------------------------- turn and roll
+
 
 @pytest.mark.parametrize("speed, bank", [(15.0, 30.0), (25.0, 45.0)])
 def test_a_steady_bank_flies_the_coordinated_turn_radius(speed, bank):
     """Full psi_ddot: the turn-rate command saturates at the bank limit's rate, the bank settles at the limit and
     the track is the circle V^2 / (g tan(phi_max)), within 1 %."""
     record = fly_open(fixed_wing(speed, max_bank_deg=bank), lambda t: 10.0)
-    steady = record.time > 10.0                      # 20 roll time constants
-    expected = speed ** 2 / (GRAVITY * math.tan(math.radians(bank)))
+    steady = record.time > 10.0  # 20 roll time constants
+    expected = speed**2 / (GRAVITY * math.tan(math.radians(bank)))
     assert circle_radius(record.xy[steady]) == pytest.approx(expected, rel=0.01)
     assert np.degrees(record.bank[steady]) == pytest.approx(bank, abs=1e-3)
     assert np.degrees(record.bank_command[steady]) == pytest.approx(bank, abs=1e-9)
@@ -110,7 +121,7 @@ def test_an_unsaturated_bank_turns_at_the_commanded_rate():
     phi = float(record.bank[steady].mean())
     assert record.turn_rate_command[steady] == pytest.approx(0.1, rel=1e-9)
     assert phi == pytest.approx(math.atan(15.0 * 0.1 / GRAVITY), rel=1e-4)
-    assert circle_radius(record.xy[steady]) == pytest.approx(15.0 ** 2 / (GRAVITY * math.tan(phi)), rel=0.01)
+    assert circle_radius(record.xy[steady]) == pytest.approx(15.0**2 / (GRAVITY * math.tan(phi)), rel=0.01)
     assert circle_radius(record.xy[steady]) == pytest.approx(150.0, rel=0.01)
 
 
@@ -139,7 +150,7 @@ def test_the_roll_step_response_has_the_time_constant(tau):
     k = int(np.argmax(y >= 1.0 - math.exp(-1.0)))
     t63 = t[k - 1] + (1.0 - math.exp(-1.0) - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1])
     assert t63 == pytest.approx(tau, rel=0.01)
-    assert np.max(np.abs(y - (1.0 - np.exp(-t / tau)))) < 2e-3      # the whole response, not one point
+    assert np.max(np.abs(y - (1.0 - np.exp(-t / tau)))) < 2e-3  # the whole response, not one point
     fit = (y > 0.05) & (y < 0.95)
     assert -1.0 / np.polyfit(t[fit], np.log(1.0 - y[fit]), 1)[0] == pytest.approx(tau, rel=0.01)
 
@@ -157,10 +168,11 @@ def test_the_roll_rate_limit_binds_where_the_closed_form_says():
     assert rate[ramp] == pytest.approx(p_max, rel=1e-4)
     assert np.all(rate[t > t1 + 0.05] < p_max * 0.999)
     closed = np.where(t < t1, p_max * t, 20.0 - p_max * tau_d * np.exp(-(t - t1) / tau_d))
-    assert np.max(np.abs(phi - closed)) < 0.05                         # deg
+    assert np.max(np.abs(phi - closed)) < 0.05  # deg
 
 
 # ---------------------------------------------------------------------------------------------- the unicycle limit
+
 
 def test_a_fast_roll_with_compensation_reproduces_the_unicycle():
     """tau = 0, no rate limit, a bank limit that never binds: the bank follows the command within one physics step,
@@ -169,8 +181,11 @@ def test_a_fast_roll_with_compensation_reproduces_the_unicycle():
     distances. (tau_saccade's on/off saccades can switch one step apart: it is not held to this.)"""
     from tasks.generators import generate, make_params
 
-    cases = [("single_obstacle_as_flown", "expansion_rate"), ("two_obstacles", "expansion_rate"),
-             ("single_obstacle_as_flown", "angular_width")]
+    cases = [
+        ("single_obstacle_as_flown", "expansion_rate"),
+        ("two_obstacles", "expansion_rate"),
+        ("single_obstacle_as_flown", "angular_width"),
+    ]
     scenarios, policies = [], []
     for task, law_name in cases:
         law = LAWS[law_name]
@@ -184,20 +199,24 @@ def test_a_fast_roll_with_compensation_reproduces_the_unicycle():
         scenarios += [field, replace(field, uav=replace(field.uav, **FAST, max_bank_deg=80.0))]
         policies += [(law, law.Params())] * 2
     records = run_batch(scenarios, policies)
-    paper = {("single_obstacle_as_flown", "expansion_rate"): (74.1,), ("two_obstacles", "expansion_rate"): (76.8, 52.3),
-             ("single_obstacle_as_flown", "angular_width"): (95.2,)}
+    paper = {
+        ("single_obstacle_as_flown", "expansion_rate"): (74.1,),
+        ("two_obstacles", "expansion_rate"): (76.8, 52.3),
+        ("single_obstacle_as_flown", "angular_width"): (95.2,),
+    }
     for j in range(0, len(records), 2):
         uni, fw = evaluate(records[j]), evaluate(records[j + 1])
         assert uni.outcome == fw.outcome
         for a, b in zip(uni.obstacles, fw.obstacles):
             assert abs(a.min_distance_m - b.min_distance_m) <= 0.05, (j, a, b)
-        if j // 2 < len(cases):   # and the paper's numbers, as the unicycle reproduces them (0.1 m)
+        if j // 2 < len(cases):  # and the paper's numbers, as the unicycle reproduces them (0.1 m)
             for b, reported in zip(fw.obstacles, paper[cases[j // 2]]):
                 assert abs(b.min_distance_m - reported) <= 0.1, (cases[j // 2], b.min_distance_m, reported)
         assert np.isnan(records[j].bank).all() and np.isfinite(records[j + 1].bank).all()
 
 
 # ---------------------------------------------------------------------------------------------- the rolled camera
+
 
 def ray_cast_chord(bank: float, distance: float, bearing: float, radius: float) -> tuple[float, float]:
     """The slanted chord, independently: the posed MuJoCo airframe's horizon row (its body x-y plane) sampled every
@@ -239,8 +258,12 @@ def test_the_naive_rolled_reading_is_the_slanted_chord(bank_deg, distance, beari
 def test_the_geometric_camera_reads_naive_and_compensated_on_a_banked_fixed_wing():
     """In flight: with roll compensation the widths are the true ones; without, each frame's width is the slanted
     chord at the bank of that step, and its rate is corrupted by the bank's changes."""
-    base = Scenario(goal=Goal(position=(400.0, 0.0)), uav=Uav(speed=15.0, model="fixed_wing"),
-                    obstacles=(Obstacle(position=(250.0, 30.0), radius=20.0),), sim=Sim(time_limit_s=8.0))
+    base = Scenario(
+        goal=Goal(position=(400.0, 0.0)),
+        uav=Uav(speed=15.0, model="fixed_wing"),
+        obstacles=(Obstacle(position=(250.0, 30.0), radius=20.0),),
+        sim=Sim(time_limit_s=8.0),
+    )
     law = LAWS["expansion_rate"]
     on, off = run_batch([base, replace(base, sensor=SensorSpec(roll_compensation=False))], (law, law.Params()))
     seen = on.visible[:, 0]
@@ -249,7 +272,7 @@ def test_the_geometric_camera_reads_naive_and_compensated_on_a_banked_fixed_wing
     rel = (off.true_bearing[seen, 0] - off.heading[seen] + np.pi) % (2 * np.pi) - np.pi
     chord, _ = rolled_chord(rel[:, None], off.true_width[seen, :1], off.bank[seen])
     assert off.width[seen, 0] == pytest.approx(chord[:, 0], rel=1e-12)
-    assert np.nanmax(np.abs(off.bank)) > math.radians(5.0)          # it did bank, so the two differ
+    assert np.nanmax(np.abs(off.bank)) > math.radians(5.0)  # it did bank, so the two differ
     assert np.max(np.abs(off.width[seen, 0] - off.true_width[seen, 0])) > 1e-3
 
 
@@ -259,12 +282,14 @@ def rolled_cameras():
 
     cams = {}
     for compensate in (False, True):
-        s = Scenario(goal=Goal(position=(5000.0, 0.0)), uav=Uav(speed=15.0, model="fixed_wing"),
-                     obstacles=(Obstacle(position=(100.0, 0.0), radius=20.0),),
-                     sensor=SensorSpec(mode="rendered", resolution=128, roll_compensation=compensate))
+        s = Scenario(
+            goal=Goal(position=(5000.0, 0.0)),
+            uav=Uav(speed=15.0, model="fixed_wing"),
+            obstacles=(Obstacle(position=(100.0, 0.0), radius=20.0),),
+            sensor=SensorSpec(mode="rendered", resolution=128, roll_compensation=compensate),
+        )
         world = world_module.build(s)
-        cams[compensate] = (CubemapCamera(world.model, world.obstacle_geoms, 128, 4, compensate_roll=compensate),
-                            world)
+        cams[compensate] = (CubemapCamera(world.model, world.obstacle_geoms, 128, 4, compensate_roll=compensate), world)
     yield cams
     for camera, _ in cams.values():
         camera.close()
@@ -283,14 +308,16 @@ def test_rendered_widths_on_a_banked_body_match_the_closed_forms(rolled_cameras,
         px = pixel_size(128, bearing)
         chord, offset = rolled_chord(np.array([[bearing]]), np.array([[width]]), np.array([bank]))
         for compensate, (camera, world) in rolled_cameras.items():
-            world.model.geom_pos[world.obstacle_geoms[0], :2] = [distance * math.cos(bearing),
-                                                                 distance * math.sin(bearing)]
+            world.model.geom_pos[world.obstacle_geoms[0], :2] = [
+                distance * math.cos(bearing),
+                distance * math.sin(bearing),
+            ]
             visible, measured_bearing, measured = camera.measure(np.array([0.0, 0.0, 0.0, bank]))
             expected, expected_bearing = (width, bearing) if compensate else (chord[0, 0], bearing + offset[0, 0])
             if bank_deg < 0 and bearing_deg == -60.0 and not compensate:
-                continue   # the naive row dips 26 deg on the low wing's side: at 150 m it passes under the cylinder
+                continue  # the naive row dips 26 deg on the low wing's side: at 150 m it passes under the cylinder
             assert visible[0], (bank_deg, distance, bearing_deg, compensate)
             assert abs(measured[0] - expected) <= 1.5 * px, (bank_deg, bearing_deg, compensate, measured, expected)
             assert abs(measured_bearing[0] - expected_bearing) <= 1.0 * px
-        if abs(bank_deg) == 30.0 and bearing_deg == 0.0:   # ahead, the naive chord is 14 % (6 px) wider
+        if abs(bank_deg) == 30.0 and bearing_deg == 0.0:  # ahead, the naive chord is 14 % (6 px) wider
             assert chord[0, 0] - width > 5 * px

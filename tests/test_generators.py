@@ -18,7 +18,7 @@ SEEDS = range(40)
 def test_no_obstacle_on_start_or_goal(kind: str) -> None:
     for seed in SEEDS:
         s = generate(kind, {}, seed)
-        for o in s.obstacles:   # the scenario validated itself; check the geometry directly as well
+        for o in s.obstacles:  # the scenario validated itself; check the geometry directly as well
             assert math.dist(o.position, s.uav.start) > o.radius + s.uav.radius
             assert math.dist(o.position, s.goal.position) > o.radius + s.uav.radius
 
@@ -38,7 +38,7 @@ def test_random_field_density_within_sampling_error() -> None:
     p = make_params("random_field", {"density_per_km2": 200.0})
     area_km2 = p.length_m * 2 * p.half_width_m * 1e-6
     counts = np.array([len(generate("random_field", p, seed).obstacles) for seed in range(300)])
-    expected = 200.0 * area_km2                      # Poisson: mean = variance = expected
+    expected = 200.0 * area_km2  # Poisson: mean = variance = expected
     standard_error = math.sqrt(expected / counts.size)
     assert abs(counts.mean() - expected) < 4 * standard_error
     assert abs(counts.var(ddof=1) / expected - 1) < 0.35  # Poisson dispersion, loosely
@@ -67,14 +67,17 @@ def test_gap_width_and_goal_behind_geometry() -> None:
     assert math.isclose(300.0 - g.position[0] - g.radius, 30.0)
 
 
-@pytest.mark.parametrize("kind, values, field", [
-    ("random_field", {"density_per_km2": -1.0}, "params.density_per_km2"),
-    ("random_field", {"radius_min_m": 30.0}, "params.radius_min_m"),
-    ("random_field", {"densty": 1.0}, "params.densty"),
-    ("gap", {"gap_m": "wide"}, "params.gap_m"),
-    ("head_on", {"at_min": 1.5}, "params.at_min"),
-    ("paper_jitter", {"base": "three_obstacles"}, "params.base"),
-])
+@pytest.mark.parametrize(
+    "kind, values, field",
+    [
+        ("random_field", {"density_per_km2": -1.0}, "params.density_per_km2"),
+        ("random_field", {"radius_min_m": 30.0}, "params.radius_min_m"),
+        ("random_field", {"densty": 1.0}, "params.densty"),
+        ("gap", {"gap_m": "wide"}, "params.gap_m"),
+        ("head_on", {"at_min": 1.5}, "params.at_min"),
+        ("paper_jitter", {"base": "three_obstacles"}, "params.base"),
+    ],
+)
 def test_bad_generator_params_rejected(kind: str, values: dict, field: str) -> None:
     with pytest.raises(ValidationError) as info:
         make_params(kind, values)

@@ -19,8 +19,8 @@ from tasks.learning import two_obstacles_short
 from tasks.registry import LEARNING
 from uav_mj.batch import run_batch
 from uav_mj.errors import InputError, ValidationError
-from uav_mj.rl.env import UavEnv
 from uav_mj.outputs.metrics import EpisodeMetrics
+from uav_mj.rl.env import UavEnv
 from uav_mj.rl.topdown import GOAL, OBSTACLE, TRACK
 
 SHORT = "uav_mj/TwoObstaclesShort-v0"
@@ -36,18 +36,23 @@ def strict_check(env_id: str, **kwargs) -> None:
         env.close()
 
 
-@pytest.mark.parametrize("env_id", sorted(i for i in tasks.gym_envs.IDS if i.split("/")[1] not in
-                                          ("Scenario-v0", "RandomField-v0", "Generator-v0")))
+@pytest.mark.parametrize(
+    "env_id",
+    sorted(i for i in tasks.gym_envs.IDS if i.split("/")[1] not in ("Scenario-v0", "RandomField-v0", "Generator-v0")),
+)
 def test_gymnasium_check_env_passes_with_no_warning_on_every_task(env_id):
     strict_check(env_id)
 
 
-@pytest.mark.parametrize(("env_id", "kwargs"), [
-    ("uav_mj/Scenario-v0", {"scenario": "tasks/scenarios/example.toml"}),
-    ("uav_mj/Scenario-v0", {"scenario": two_obstacles_short, "flatten": True, "render_mode": "rgb_array"}),
-    ("uav_mj/RandomField-v0", FIELD),
-    ("uav_mj/Generator-v0", {"kind": "moving_cylinders", "count": 2.0, "slots": 2}),
-])
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("uav_mj/Scenario-v0", {"scenario": "tasks/scenarios/example.toml"}),
+        ("uav_mj/Scenario-v0", {"scenario": two_obstacles_short, "flatten": True, "render_mode": "rgb_array"}),
+        ("uav_mj/RandomField-v0", FIELD),
+        ("uav_mj/Generator-v0", {"kind": "moving_cylinders", "count": 2.0, "slots": 2}),
+    ],
+)
 def test_gymnasium_check_env_passes_on_files_and_generators(env_id, kwargs):
     strict_check(env_id, **kwargs)
 
@@ -65,9 +70,18 @@ def test_stable_baselines3_check_env_passes_with_no_warning(flatten):
 def test_spaces_are_bounded_and_shaped_for_sb3():
     env = gymnasium.make(SHORT)
     space = env.observation_space
-    assert set(space.spaces) == {"heading", "turn_rate", "goal_bearing", "goal_distance", "uav_radius",
-                                 "obstacle_visible", "obstacle_bearing", "obstacle_width", "obstacle_width_rate",
-                                 "obstacle_assumed_radius"}
+    assert set(space.spaces) == {
+        "heading",
+        "turn_rate",
+        "goal_bearing",
+        "goal_distance",
+        "uav_radius",
+        "obstacle_visible",
+        "obstacle_bearing",
+        "obstacle_width",
+        "obstacle_width_rate",
+        "obstacle_assumed_radius",
+    }
     assert space["heading"].shape == (1,) and space["obstacle_width"].shape == (2,)
     assert all(np.isfinite(s.low).all() and np.isfinite(s.high).all() for s in space.spaces.values())
     assert env.action_space.low.tolist() == [-1.0] and env.action_space.high.tolist() == [1.0]
@@ -91,7 +105,7 @@ def test_a_collision_terminates_with_the_outcome_and_metrics():
     env = gymnasium.make(SHORT)
     env.reset(seed=0)
     total, steps = 0.0, 0
-    while True:   # straight ahead: the first cylinder is on the line
+    while True:  # straight ahead: the first cylinder is on the line
         obs, reward, terminated, truncated, info = env.step(np.zeros(1, np.float32))
         total, steps = total + reward, steps + 1
         if terminated or truncated:
@@ -99,7 +113,7 @@ def test_a_collision_terminates_with_the_outcome_and_metrics():
     assert terminated and not truncated and info["outcome"] == "collision"
     assert isinstance(info["metrics"], EpisodeMetrics) and info["metrics"].outcome == "collision"
     assert len(info["record"].time) == steps + 1 and info["episode_seed"] == 0
-    assert reward < -90.0                                   # the Task's -100 for the collision
+    assert reward < -90.0  # the Task's -100 for the collision
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1, np.float32))
 
@@ -130,7 +144,7 @@ def test_bad_input_names_the_field():
     with pytest.raises(ValidationError, match="render_mode"):
         gymnasium.make(SHORT, render_mode="human")
     with pytest.raises(ValidationError, match="slots"):
-        gymnasium.make(SHORT, slots=1)                      # two obstacles
+        gymnasium.make(SHORT, slots=1)  # two obstacles
     with pytest.raises(ValidationError, match="density_per_km2"):
         gymnasium.make("uav_mj/RandomField-v0", density_per_km2="many")
     with pytest.raises(ValidationError, match="no_such_param"):

@@ -34,15 +34,19 @@ def imported_roots(source: str, package: str, module_path: Path | None = None) -
         if isinstance(node, ast.Import):
             roots.update(alias.name.split(".")[0] for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
-            if node.level:                                     # relative: stays inside this package
+            if node.level:  # relative: stays inside this package
                 roots.add(package)
             elif node.module:
                 roots.add(node.module.split(".")[0])
         elif isinstance(node, ast.Call):
             f = node.func
             name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else None
-            if name in ("import_module", "__import__") and node.args and isinstance(node.args[0], ast.Constant) \
-                    and isinstance(node.args[0].value, str):
+            if (
+                name in ("import_module", "__import__")
+                and node.args
+                and isinstance(node.args[0], ast.Constant)
+                and isinstance(node.args[0].value, str)
+            ):
                 roots.add(node.args[0].value.split(".")[0])
     return roots
 
@@ -83,9 +87,11 @@ def test_the_checker_catches_violations():
 
 def test_importing_the_controllers_loads_no_simulator():
     """At run time too: importing every law (and their uav_mj types) pulls in neither mujoco nor dm_control."""
-    code = ("import sys, controllers.registry, controllers.potential\n"
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'tasks'))\n"
-            "print(','.join(bad))")
+    code = (
+        "import sys, controllers.registry, controllers.potential\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control', 'tasks'))\n"
+        "print(','.join(bad))"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"controllers pulled in: {out.stdout.strip()}"
 
@@ -94,8 +100,9 @@ def test_tasks_may_import_both():
     """The allowed direction exists (so FORBIDDEN is not trivially satisfied by a broken file scan)."""
     roots = set().union(*(imported_roots(p.read_text(encoding="utf-8"), "tasks") for p in python_files("tasks")))
     assert {"controllers", "uav_mj"} <= roots
-    roots = set().union(*(imported_roots(p.read_text(encoding="utf-8"), "controllers")
-                          for p in python_files("controllers")))
+    roots = set().union(
+        *(imported_roots(p.read_text(encoding="utf-8"), "controllers") for p in python_files("controllers"))
+    )
     assert "uav_mj" in roots
 
 
@@ -105,7 +112,9 @@ def test_the_facade_reaches_up_only_inside_functions():
     top = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
     assert not imported_roots(ast.unparse(ast.Module(body=top, type_ignores=[])), "uav_mj") & {"controllers", "tasks"}
     assert {"controllers", "tasks"} <= imported_roots(FACADE.read_text(encoding="utf-8"), "uav_mj")
-    code = ("import sys, uav_mj, uav_mj.api\n"
-            "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in ('controllers', 'tasks', 'mujoco'))))")
+    code = (
+        "import sys, uav_mj, uav_mj.api\n"
+        "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in ('controllers', 'tasks', 'mujoco'))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"import uav_mj pulled in: {out.stdout.strip()}"

@@ -28,8 +28,7 @@ STEP_PAIRS = PAIRS + [("two_obstacles", law) for law in sorted(set(LAWS) - set(P
 MANUAL_STEPS = 300
 SHORT_LIMIT_S = 60.0
 # law_wall_s is measured wall time, not part of the record's bit-identity.
-ARRAY_FIELDS = [f.name for f in fields(EpisodeRecord)
-                if f.name not in ("scenario", "outcome", "error", "law_wall_s")]
+ARRAY_FIELDS = [f.name for f in fields(EpisodeRecord) if f.name not in ("scenario", "outcome", "error", "law_wall_s")]
 PER_ROW_FIELDS = [name for name in ARRAY_FIELDS if name not in ("camera_time", "camera")]  # camera: per panorama
 
 
@@ -42,9 +41,9 @@ def assert_observation_conforms(spec, observation, slots: int) -> None:
     assert list(observation) == list(spec) == list(OBSERVATION_FIELDS)
     for name, array_spec in spec.items():
         value = observation[name]
-        array_spec.validate(value)                              # shape and dtype, raises on mismatch
+        array_spec.validate(value)  # shape and dtype, raises on mismatch
         assert np.asarray(value).dtype == np.float64
-        assert np.asarray(value).shape == (((slots,) if OBSERVATION_FIELDS[name][0] else ()))
+        assert np.asarray(value).shape == ((slots,) if OBSERVATION_FIELDS[name][0] else ())
         assert np.all(np.isfinite(value)), name
     visible = np.asarray(observation["obstacle_visible"])
     assert set(np.unique(visible)) <= {0.0, 1.0}
@@ -52,7 +51,7 @@ def assert_observation_conforms(spec, observation, slots: int) -> None:
     assert float(observation["goal_distance"]) >= 0.0
     width = np.asarray(observation["obstacle_width"])
     assert np.all((width >= 0.0) & (width <= math.pi))
-    hidden = visible == 0.0                                      # masked slots carry no measurement
+    hidden = visible == 0.0  # masked slots carry no measurement
     for name in ("obstacle_bearing", "obstacle_width", "obstacle_width_rate"):
         assert np.all(np.asarray(observation[name])[hidden] == 0.0), name
 
@@ -91,11 +90,22 @@ def test_full_episode_observations_and_record(paper_runs, task, law):
         assert value.shape[0] == n_rows, name
         assert value.shape[1:] == {"xy": (2,)}.get(name, (n_obstacles,) if value.ndim == 2 else ()), name
     assert rec.visible.dtype == bool
-    assert rec.sensed.dtype == bool and rec.sensed.all()          # the geometric camera: a frame every step
-    assert rec.camera.shape[0] == len(rec.camera_time) == 0       # no panoramas without the rendered camera
+    assert rec.sensed.dtype == bool and rec.sensed.all()  # the geometric camera: a frame every step
+    assert rec.camera.shape[0] == len(rec.camera_time) == 0  # no panoramas without the rendered camera
     # every state row finite; every command row finite except the last (no step followed it)
-    for name in ("time", "xy", "heading", "turn_rate", "bearing", "width", "width_rate", "true_distance",
-                 "true_bearing", "true_width", "true_width_rate"):
+    for name in (
+        "time",
+        "xy",
+        "heading",
+        "turn_rate",
+        "bearing",
+        "width",
+        "width_rate",
+        "true_distance",
+        "true_bearing",
+        "true_width",
+        "true_width_rate",
+    ):
         assert np.all(np.isfinite(getattr(rec, name))), name
     for name in ("commanded", "applied", "damping_term", "goal_term", "obstacle_terms"):
         value = getattr(rec, name)
@@ -160,7 +170,7 @@ def test_open_environment_clips_to_the_actuator_limit_and_masks_spare_slots():
     assert rec.outcome == "timeout"
     np.testing.assert_array_equal(rec.applied[:-1], scenario.actuator.max_yaw_accel)
     np.testing.assert_array_equal(rec.commanded[:-1], 1e6)
-    assert np.all(np.isnan(rec.damping_term))                 # not a potential-field agent
+    assert np.all(np.isnan(rec.damping_term))  # not a potential-field agent
     observation = env.task.observation
     assert_observation_conforms(spec, observation.as_dict(), 5)
     assert np.all(observation.obstacle_visible[2:] == 0.0) and np.all(observation.obstacle_assumed_radius[2:] == 0.0)
@@ -174,7 +184,7 @@ def assert_records_identical(a: EpisodeRecord, b: EpisodeRecord, rows: int | Non
         if rows is not None and name in PER_ROW_FIELDS:
             x, y = x[:rows], y[:rows]
         assert x.shape == y.shape, name
-        np.testing.assert_array_equal(x, y, err_msg=name)        # bit-identical; NaN == NaN
+        np.testing.assert_array_equal(x, y, err_msg=name)  # bit-identical; NaN == NaN
 
 
 @pytest.mark.parametrize(("task", "law"), PAIRS)

@@ -26,17 +26,17 @@ def flown(tmp_path_factory) -> tuple[Path, list[dict[str, str]]]:
 
 def test_the_protocol_flown_gives_a_valid_leaderboard(flown):
     out, rows = flown
-    assert len(rows) == len(leaderboard.protocol_scenes()) == 120         # every scene of the protocol, once
+    assert len(rows) == len(leaderboard.protocol_scenes()) == 120  # every scene of the protocol, once
     board = leaderboard.write(rows, out, wall_time_s=12.5, workers=1)
     data = json.loads((out / "leaderboard.json").read_text())
-    leaderboard.validate(data)                                            # the schema and the protocol
+    leaderboard.validate(data)  # the schema and the protocol
     assert data == json.loads(json.dumps(board))
     [entry] = data["entries"]
     assert entry["law"] == "straight" and entry["privileged"] is False
     # every episode lands in exactly one bin, and the straight flight fails more as the forest thickens
     assert sum(c["n"] for c in entry["results"]) == entry["all"]["n"] == 120
     static = [c["success"]["rate"] for c, b in zip(entry["results"], leaderboard.BINS) if b.family == "static"]
-    assert static[0] > static[-1] and entry["results"][-1]["success"]["rate"] == 0.0   # movers always hit it
+    assert static[0] > static[-1] and entry["results"][-1]["success"]["rate"] == 0.0  # movers always hit it
     assert (out / "leaderboard.png").read_bytes().startswith(PNG)
     text = (out / "leaderboard.md").read_text()
     assert "| straight |" in text and "**" in text

@@ -25,8 +25,8 @@ from uav_mj.scenario import Goal, Scenario, Sim, Uav
 
 CONTROL_PERIOD_S = 0.05
 GAUSS_X, GAUSS_W = np.polynomial.legendre.leggauss(6)
-TAU = (GAUSS_X + 1.0) / 2.0 * CONTROL_PERIOD_S           # nodes on [0, h]
-TAU_W = GAUSS_W * CONTROL_PERIOD_S / 2.0                  # weights on [0, h]
+TAU = (GAUSS_X + 1.0) / 2.0 * CONTROL_PERIOD_S  # nodes on [0, h]
+TAU_W = GAUSS_W * CONTROL_PERIOD_S / 2.0  # weights on [0, h]
 
 
 def wrap(a):
@@ -45,6 +45,7 @@ def polyline_min_distance(xy: np.ndarray, centre: np.ndarray) -> float:
 
 # ---------------------------------------------------------------------------------------------------- (a) open loop
 
+
 def prescribed_yaw_accel(turns: tuple[tuple[float, float], ...]):
     """psi_ddot(t) = sum A w^2 cos(w t): heading psi0 + sum A (1 - cos w t), turn rate 0 at t = 0."""
     return lambda t: sum(amp * omega**2 * math.cos(omega * t) for amp, omega in turns)
@@ -55,7 +56,7 @@ def ideal_open_loop(speed: float, heading0: float, accel: np.ndarray):
     h = CONTROL_PERIOD_S
     rate = np.concatenate([[0.0], np.cumsum(accel * h)])
     psi = heading0 + np.concatenate([[0.0], np.cumsum(rate[:-1] * h + 0.5 * accel * h * h)])
-    inside = psi[:-1, None] + rate[:-1, None] * TAU + 0.5 * accel[:, None] * TAU**2   # psi at the Gauss nodes
+    inside = psi[:-1, None] + rate[:-1, None] * TAU + 0.5 * accel[:, None] * TAU**2  # psi at the Gauss nodes
     dx, dy = speed * (np.cos(inside) @ TAU_W), speed * (np.sin(inside) @ TAU_W)
     xy = np.stack([np.concatenate([[0.0], np.cumsum(dx)]), np.concatenate([[0.0], np.cumsum(dy)])], axis=1)
     return psi, rate, xy
@@ -70,12 +71,16 @@ OPEN_LOOP_CASES = [
 
 def fly_open_loop(speed: float, time_limit: float, turns, heading_deg: float = 10.0):
     # A goal far off to the north that the track never reaches: the episode ends on the time limit.
-    scenario = Scenario(name="oracle_open_loop", goal=Goal(position=(0.0, 1.0e6)),
-                        uav=Uav(speed=speed, heading_deg=heading_deg), sim=Sim(time_limit_s=time_limit))
+    scenario = Scenario(
+        name="oracle_open_loop",
+        goal=Goal(position=(0.0, 1.0e6)),
+        uav=Uav(speed=speed, heading_deg=heading_deg),
+        sim=Sim(time_limit_s=time_limit),
+    )
     accel_of = prescribed_yaw_accel(turns)
     calls = [0]
 
-    def agent(_obs) -> float:                 # the k-th call is at t_k = k h
+    def agent(_obs) -> float:  # the k-th call is at t_k = k h
         a = accel_of(calls[0] * CONTROL_PERIOD_S)
         calls[0] += 1
         return a
@@ -90,10 +95,10 @@ def test_open_loop_track_matches_ideal_kinematics(speed, time_limit, turns):
     scenario, rec, accel = fly_open_loop(speed, time_limit, turns)
     assert rec.outcome == "timeout"
     np.testing.assert_allclose(rec.time, np.arange(len(rec.time)) * CONTROL_PERIOD_S, atol=1e-8)
-    np.testing.assert_array_equal(rec.applied[:-1], accel)          # the limit never binds on this profile
+    np.testing.assert_array_equal(rec.applied[:-1], accel)  # the limit never binds on this profile
     psi, rate, xy = ideal_open_loop(speed, math.radians(scenario.uav.heading_deg), accel)
-    assert speed * rec.time[-1] >= 1000.0 - 1e-6                    # at least a kilometre of flight
-    assert np.ptp(psi) > 1.0                                        # and real turns (> 57 deg heading span)
+    assert speed * rec.time[-1] >= 1000.0 - 1e-6  # at least a kilometre of flight
+    assert np.ptp(psi) > 1.0  # and real turns (> 57 deg heading span)
 
     # ctrl IS psi_ddot: the turn rate is exact; MuJoCo's semi-implicit Euler leads the exact heading by
     # (dt/2) * (psi_dot - psi_dot_0) -- bounded here, so a gain error or a lag shows up.
@@ -108,12 +113,13 @@ def test_open_loop_track_matches_ideal_kinematics(speed, time_limit, turns):
 @pytest.mark.parametrize("speed", [0.9, 20.0])
 def test_first_control_step_flies_exactly_v_times_h(speed):
     """Straight flight at the held airspeed: every control step covers V h, the first one included."""
-    scenario = Scenario(name="straight", goal=Goal(position=(1.0e6, 1.0e6)), uav=Uav(speed=speed),
-                        sim=Sim(time_limit_s=0.5))
+    scenario = Scenario(
+        name="straight", goal=Goal(position=(1.0e6, 1.0e6)), uav=Uav(speed=speed), sim=Sim(time_limit_s=0.5)
+    )
     rec = run_episode(make_environment(scenario), agent=lambda obs: 0.0)
     step = np.hypot(*np.diff(rec.xy, axis=0).T)
-    np.testing.assert_allclose(step[1:], speed * CONTROL_PERIOD_S, rtol=1e-9)   # steady state: exact
-    np.testing.assert_allclose(step[0], speed * CONTROL_PERIOD_S, rtol=1e-6)    # the first step too
+    np.testing.assert_allclose(step[1:], speed * CONTROL_PERIOD_S, rtol=1e-9)  # steady state: exact
+    np.testing.assert_allclose(step[0], speed * CONTROL_PERIOD_S, rtol=1e-6)  # the first step too
 
 
 # ---------------------------------------------------------------------------------------------------- (b) closed loop
@@ -136,8 +142,11 @@ def _strength_expansion_rate(rate: float, k_e: float, **_) -> float:
     return k_e * rate
 
 
-STRENGTHS = {"distance": _strength_distance, "angular_width": _strength_angular_width,
-             "expansion_rate": _strength_expansion_rate}
+STRENGTHS = {
+    "distance": _strength_distance,
+    "angular_width": _strength_angular_width,
+    "expansion_rate": _strength_expansion_rate,
+}
 
 
 def _segment_distance(ax: float, ay: float, bx: float, by: float, px: float, py: float) -> float:
@@ -175,7 +184,8 @@ def ideal_closed_loop(scenario: Scenario, law: str, k_e: float = K_E):
         # --- sense (exact geometry) and steer
         heading = _wrap(psi)
         accel = -B * rate - K_G * _wrap(heading - math.atan2(gy - y, gx - x)) * (
-            math.exp(-C1 * math.hypot(gx - x, gy - y)) + C2)
+            math.exp(-C1 * math.hypot(gx - x, gy - y)) + C2
+        )
         for i, (ox, oy, radius, assumed) in enumerate(obstacles):
             distance = math.hypot(ox - x, oy - y)
             if distance > v_range:
@@ -185,8 +195,12 @@ def ideal_closed_loop(scenario: Scenario, law: str, k_e: float = K_E):
             width_rate = 0.0 if previous_width[i] is None else (width - previous_width[i]) / h
             previous_width[i] = width
             e = _wrap(heading - math.atan2(oy - y, ox - x))
-            accel += K_O * e * math.exp(-C3 * abs(e)) * strength(width=width, rate=width_rate,
-                                                                 assumed_radius=assumed, c5=c5, k_e=k_e)
+            accel += (
+                K_O
+                * e
+                * math.exp(-C3 * abs(e))
+                * strength(width=width, rate=width_rate, assumed_radius=assumed, c5=c5, k_e=k_e)
+            )
         accel = min(max(accel, -limit), limit)
         # --- exact flight over [t, t + h] with constant psi_ddot (Gauss-Legendre on the quadratic heading)
         x0, y0 = x, y

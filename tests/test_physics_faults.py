@@ -20,8 +20,8 @@ from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.scenario import Sim
 
-FAULT_STEP = 40            # the control step (0-based call) at which the fault is injected
-TIME_LIMIT_S = 10.0        # 200 control steps: the fault lies well inside the episode
+FAULT_STEP = 40  # the control step (0-based call) at which the fault is injected
+TIME_LIMIT_S = 10.0  # 200 control steps: the fault lies well inside the episode
 
 
 def short(task: str = "two_obstacles"):
@@ -32,7 +32,7 @@ def assert_ends_in_physics_error(rec, rows: int) -> None:
     assert rec.outcome == "physics_error"
     assert isinstance(rec.error, str) and rec.error.strip(), rec.error
     assert len(rec.time) == rows, "the record must end at the step that failed"
-    assert np.all(np.isfinite(rec.xy)) and np.all(np.isfinite(rec.heading))   # states recorded before the fault
+    assert np.all(np.isfinite(rec.xy)) and np.all(np.isfinite(rec.heading))  # states recorded before the fault
     np.testing.assert_allclose(rec.time[-1], (rows - 1) * 0.05, atol=1e-9)
 
 
@@ -44,11 +44,11 @@ def test_nan_command_from_an_open_environment_agent(task):
         calls[0] += 1
         return np.nan if calls[0] == FAULT_STEP + 1 else 0.0
 
-    rec = run_episode(make_environment(short(task)), agent=agent)      # must not raise
+    rec = run_episode(make_environment(short(task)), agent=agent)  # must not raise
     assert_ends_in_physics_error(rec, FAULT_STEP + 1)
     assert "BADCTRL" in rec.error
     assert np.isnan(rec.commanded[-1]) and np.all(np.isfinite(rec.commanded[:-1]))
-    assert calls[0] == FAULT_STEP + 1                                    # nothing stepped after the failure
+    assert calls[0] == FAULT_STEP + 1  # nothing stepped after the failure
 
 
 @pytest.mark.parametrize("value", [np.nan, np.inf, 1e12])
@@ -67,9 +67,9 @@ def test_corrupted_state_from_inside_a_wrapped_policy(field, value):
 
     env = make_environment(short(), policy)
     env_box.append(env)
-    rec = run_episode(env)                                               # must not raise
+    rec = run_episode(env)  # must not raise
     assert_ends_in_physics_error(rec, FAULT_STEP + 1)
-    assert np.isfinite(rec.commanded[-1])          # the command of the failing step was computed and recorded
+    assert np.isfinite(rec.commanded[-1])  # the command of the failing step was computed and recorded
     assert calls[0] == FAULT_STEP + 1
     # not silently reset: the diverged state is still there, and time did not restart
     state = getattr(env.physics.data, field)

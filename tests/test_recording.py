@@ -27,17 +27,17 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from controllers.registry import LAWS
-from uav_mj.params import as_dict
 from tasks.paper import two_obstacles
-from uav_mj.outputs import rrd as recording
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import InputError
+from uav_mj.outputs import rrd as recording
 from uav_mj.outputs.record import EpisodeRecord
 from uav_mj.outputs.rrd import LiveStream, Run, save_comparison, save_recording
+from uav_mj.params import as_dict
 from uav_mj.scenario import SensorSpec, Sim
 
-os.environ.setdefault("CI", "1")   # the rerun executable sends no usage data under CI
+os.environ.setdefault("CI", "1")  # the rerun executable sends no usage data under CI
 
 
 def _rerun_executable() -> str | None:
@@ -60,8 +60,13 @@ needs_rerun = pytest.mark.skipif(RERUN_EXE is None, reason="the rerun executable
 
 # 60 s of two_obstacles with a 390 m sensor: obstacle_1 (400.5 m away) comes into view after ~11 s, obstacle_2
 # (602 m) never does, and obstacle_1 carries a wrong size prior — every masking and optional-entity rule is used.
-SCENE = replace(two_obstacles, name="short_two", sensor=SensorSpec(range=390.0), sim=Sim(time_limit_s=60.0),
-                obstacles=(replace(two_obstacles.obstacles[0], estimated_radius=5.0), two_obstacles.obstacles[1]))
+SCENE = replace(
+    two_obstacles,
+    name="short_two",
+    sensor=SensorSpec(range=390.0),
+    sim=Sim(time_limit_s=60.0),
+    obstacles=(replace(two_obstacles.obstacles[0], estimated_radius=5.0), two_obstacles.obstacles[1]),
+)
 LAW = LAWS["expansion_rate"]
 PARAMS = LAW.Params()
 
@@ -109,9 +114,15 @@ def _step(rate_hz: float | None) -> int:
 
 def _save(record: EpisodeRecord, path: Path, rate_hz: float | None = recording.RECORD_RATE_HZ, **kwargs) -> Path:
     with warnings.catch_warnings():
-        warnings.simplefilter("error")   # any rerun warning (bad data dropped silently) fails the test
-        return save_recording(record, path, controller=kwargs.pop("controller", LAW.name),
-                              params=kwargs.pop("params", as_dict(PARAMS)), rate_hz=rate_hz, **kwargs)
+        warnings.simplefilter("error")  # any rerun warning (bad data dropped silently) fails the test
+        return save_recording(
+            record,
+            path,
+            controller=kwargs.pop("controller", LAW.name),
+            params=kwargs.pop("params", as_dict(PARAMS)),
+            rate_hz=rate_hz,
+            **kwargs,
+        )
 
 
 @pytest.fixture(scope="module")
@@ -120,8 +131,9 @@ def record() -> EpisodeRecord:
 
 
 @pytest.fixture(scope="module", params=list(RATES))
-def saved(request: pytest.FixtureRequest, record: EpisodeRecord,
-          tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, float | None]:
+def saved(
+    request: pytest.FixtureRequest, record: EpisodeRecord, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[Path, float | None]:
     """The episode saved at the default rate and at the full rate."""
     rate = RATES[request.param]
     path = tmp_path_factory.mktemp(f"rrd_{request.param}") / "episode.rrd"
@@ -176,24 +188,50 @@ def test_scenario_exercises_masking(record: EpisodeRecord) -> None:
 def test_layout_entities(saved: tuple[Path, float | None], data: dict[str, list[pa.RecordBatch]]) -> None:
     path, _ = saved
     assert path.is_file() and path.name == "episode.rrd"
-    expected = {"summary", "world/obstacles", "world/obstacles/labels", "world/obstacles/obstacle_1/assumed",
-                "world/goal", "world/start", "world/grid", "world/scale", "world/path", "world/path/flown",
-                "world/uav", "state/heading", "state/turn_rate", "control/command/applied", "control/goal_term",
-                "control/damping_term", "control/obstacle_terms/obstacle_1", "control/obstacle_terms/obstacle_2",
-                "state/clearance/obstacle_1", "state/clearance/obstacle_2", "state/clearance/safety_radius",
-                "world/obstacles/obstacle_1/closest", "world/obstacles/obstacle_2/closest"}
+    expected = {
+        "summary",
+        "world/obstacles",
+        "world/obstacles/labels",
+        "world/obstacles/obstacle_1/assumed",
+        "world/goal",
+        "world/start",
+        "world/grid",
+        "world/scale",
+        "world/path",
+        "world/path/flown",
+        "world/uav",
+        "state/heading",
+        "state/turn_rate",
+        "control/command/applied",
+        "control/goal_term",
+        "control/damping_term",
+        "control/obstacle_terms/obstacle_1",
+        "control/obstacle_terms/obstacle_2",
+        "state/clearance/obstacle_1",
+        "state/clearance/obstacle_2",
+        "state/clearance/safety_radius",
+        "world/obstacles/obstacle_1/closest",
+        "world/obstacles/obstacle_2/closest",
+    }
     for name in ("obstacle_1", "obstacle_2"):
         for quantity in ("bearing", "width", "expansion_rate"):
             expected.add(f"sensor/{name}/{quantity}/truth")
-    expected.add("sensor/obstacle_1/expansion_rate/estimate")   # the only measurement that differs from the truth
+    expected.add("sensor/obstacle_1/expansion_rate/estimate")  # the only measurement that differs from the truth
     present = set(data)
     assert {"/" + e for e in expected} <= present
     # No empty entities, no series of a feature that is off: the geometric camera measures bearing and width
     # exactly (one series), obstacle_2 is never seen, there is no wind, no lag or delay, and the actuator limit
     # never bound (commanded = applied).
-    absent = {"/world/obstacles/obstacle_2/assumed", "/sensor/obstacle_1/width/estimate",
-              "/sensor/obstacle_1/bearing/estimate", "/sensor/obstacle_2/expansion_rate/estimate",
-              "/control/command/commanded", "/control/command/achieved", "/camera/panorama", "/world/uav/wind"}
+    absent = {
+        "/world/obstacles/obstacle_2/assumed",
+        "/sensor/obstacle_1/width/estimate",
+        "/sensor/obstacle_1/bearing/estimate",
+        "/sensor/obstacle_2/expansion_rate/estimate",
+        "/control/command/commanded",
+        "/control/command/achieved",
+        "/camera/panorama",
+        "/world/uav/wind",
+    }
     assert not absent & present
     assert not any(e.startswith("/wind") for e in present)
     for entity, batches in data.items():
@@ -211,9 +249,13 @@ def test_file_has_default_blueprint(saved: tuple[Path, float | None]) -> None:
 
 def _decimated_series(record: EpisodeRecord) -> dict[str, np.ndarray]:
     """Every decimated series of the test episode, at the full rate, as the recording computes its values."""
-    out = {"state/heading": np.degrees(np.unwrap(record.heading)), "state/turn_rate": np.degrees(record.turn_rate),
-           "control/command/applied": record.applied, "control/goal_term": record.goal_term,
-           "control/damping_term": record.damping_term}
+    out = {
+        "state/heading": np.degrees(np.unwrap(record.heading)),
+        "state/turn_rate": np.degrees(record.turn_rate),
+        "control/command/applied": record.applied,
+        "control/goal_term": record.goal_term,
+        "control/damping_term": record.damping_term,
+    }
     for i, o in enumerate(SCENE.obstacles):
         out[f"sensor/{o.name}/bearing/truth"] = np.degrees(np.unwrap(record.true_bearing[:, i]))
         out[f"sensor/{o.name}/width/truth"] = np.degrees(record.true_width[:, i])
@@ -223,8 +265,9 @@ def _decimated_series(record: EpisodeRecord) -> dict[str, np.ndarray]:
     return out
 
 
-def test_series_match_record_at_the_recorded_rate(record: EpisodeRecord, saved: tuple[Path, float | None],
-                                                  data: dict[str, list[pa.RecordBatch]]) -> None:
+def test_series_match_record_at_the_recorded_rate(
+    record: EpisodeRecord, saved: tuple[Path, float | None], data: dict[str, list[pa.RecordBatch]]
+) -> None:
     _, rate = saved
     step = _step(rate)
     assert step == (1 if rate is None else 10)
@@ -233,9 +276,9 @@ def test_series_match_record_at_the_recorded_rate(record: EpisodeRecord, saved: 
         finite = np.flatnonzero(np.isfinite(full))
         rows = np.searchsorted(record.time, t - 1e-9)
         np.testing.assert_allclose(record.time[rows], t, rtol=0, atol=1e-9, err_msg=entity)
-        np.testing.assert_array_equal(v, full[rows], err_msg=entity)       # the record's values, not resampled
+        np.testing.assert_array_equal(v, full[rows], err_msg=entity)  # the record's values, not resampled
         if rate is None:
-            np.testing.assert_array_equal(rows, finite, err_msg=entity)    # every row
+            np.testing.assert_array_equal(rows, finite, err_msg=entity)  # every row
             continue
         # The recorded rate: every `step`-th finite row and the last ...
         grid = finite[np.arange(0, len(finite), step)]
@@ -259,7 +302,7 @@ def test_series_match_record_at_the_recorded_rate(record: EpisodeRecord, saved: 
 
 def test_measured_equal_to_true_is_one_series(record: EpisodeRecord, data: dict[str, list[pa.RecordBatch]]) -> None:
     seen = record.visible[:, 0]
-    assert np.array_equal(record.width[seen, 0], record.true_width[seen, 0])   # the premise
+    assert np.array_equal(record.width[seen, 0], record.true_width[seen, 0])  # the premise
     assert _series_name(data, "sensor/obstacle_1/width/truth") == "obstacle_1 measured = true"
     assert _series_name(data, "sensor/obstacle_2/width/truth") == "obstacle_2 true (never seen)"
     assert _series_name(data, "sensor/obstacle_1/expansion_rate/estimate") == "obstacle_1 estimated"
@@ -269,13 +312,13 @@ def test_measured_equal_to_true_is_one_series(record: EpisodeRecord, data: dict[
 def test_decimation_keeps_what_a_line_would_miss() -> None:
     t = np.arange(0.0, 200.0, 0.05)
     v = np.sin(t / 20.0)
-    v[740:746] += 0.5 * np.hanning(6)                # a 0.3 s blip at t = 37 s, between two 0.5 s samples
+    v[740:746] += 0.5 * np.hanning(6)  # a 0.3 s blip at t = 37 s, between two 0.5 s samples
     v[-1] = np.nan
     rows = recording.smooth_rows(t, v, 10)
     finite = np.flatnonzero(np.isfinite(v))
     assert set(range(0, len(finite), 10)) <= set(rows) and finite[-1] in rows and len(t) - 1 not in rows
-    assert set(range(741, 745)) <= set(rows)         # the blip is kept ...
-    assert len(rows) < 0.15 * len(t)                 # ... and the smooth rest decimated
+    assert set(range(741, 745)) <= set(rows)  # the blip is kept ...
+    assert len(rows) < 0.15 * len(t)  # ... and the smooth rest decimated
     err = np.abs(np.interp(t[finite], t[rows], v[rows]) - v[finite])
     assert err.max() <= recording.SMOOTH_TOLERANCE * np.ptp(v[finite])
     np.testing.assert_array_equal(recording.smooth_rows(t, v, 1), finite)
@@ -289,8 +332,11 @@ def test_record_step(rate, step) -> None:
 
 @pytest.mark.parametrize("rate", [3.0, 40.0, 0.0, -2.0, float("nan"), float("inf"), True, "2"])
 def test_record_step_rejects_rates_that_do_not_divide_the_control_rate(rate) -> None:
-    with pytest.raises(InputError, match=r"record rate .* is invalid: must be 'full' or a rate in Hz that divides "
-                                         r"the control rate 20 Hz \(20, 10, 5, 4, 2, 1, 0.5"):
+    with pytest.raises(
+        InputError,
+        match=r"record rate .* is invalid: must be 'full' or a rate in Hz that divides "
+        r"the control rate 20 Hz \(20, 10, 5, 4, 2, 1, 0.5",
+    ):
         recording.record_step(0.05, rate)
 
 
@@ -300,8 +346,9 @@ def test_save_refuses_a_bad_rate_before_writing(record: EpisodeRecord, tmp_path:
     assert list(tmp_path.iterdir()) == []
 
 
-def test_map_is_north_up_and_decimated(record: EpisodeRecord, saved: tuple[Path, float | None],
-                                       data: dict[str, list[pa.RecordBatch]]) -> None:
+def test_map_is_north_up_and_decimated(
+    record: EpisodeRecord, saved: tuple[Path, float | None], data: dict[str, list[pa.RecordBatch]]
+) -> None:
     _, rate = saved
     uav = [b for b in data["/world/uav"] if "Points2D:positions" in b.schema.names]
     positions = _vec2(uav, "Points2D:positions")
@@ -321,8 +368,9 @@ def test_map_is_north_up_and_decimated(record: EpisodeRecord, saved: tuple[Path,
     # Two circles per pose (body, safety), radii static.
     assert len(_vec2(uav, "Ellipses2D:centers")) == 2 * len(rows)
     static = [b for b in data["/world/uav"] if "Ellipses2D:half_sizes" in b.schema.names]
-    np.testing.assert_allclose(_vec2(static, "Ellipses2D:half_sizes")[:, 0],
-                               [SCENE.uav.radius, SCENE.uav.safety_radius])
+    np.testing.assert_allclose(
+        _vec2(static, "Ellipses2D:half_sizes")[:, 0], [SCENE.uav.radius, SCENE.uav.safety_radius]
+    )
 
     obstacles = data["/world/obstacles"]
     centres = _vec2(obstacles, "Ellipses2D:centers")
@@ -330,8 +378,10 @@ def test_map_is_north_up_and_decimated(record: EpisodeRecord, saved: tuple[Path,
     np.testing.assert_allclose(_vec2(obstacles, "Ellipses2D:half_sizes")[:, 0], [o.radius for o in SCENE.obstacles])
     # The names sit beside the circles (just outside each one, above or below), not on them.
     labels = data["/world/obstacles/labels"]
-    assert [x.split()[0] for x in _column(labels, "Points2D:labels").flatten().to_pylist()] == \
-        ["obstacle_1", "obstacle_2"]
+    assert [x.split()[0] for x in _column(labels, "Points2D:labels").flatten().to_pylist()] == [
+        "obstacle_1",
+        "obstacle_2",
+    ]
     anchors = _vec2(labels, "Points2D:positions")
     for (cx, cy), (ax, ay), o in zip(centres, anchors, SCENE.obstacles):
         assert ax == pytest.approx(cx) and o.radius < abs(ay - cy) < o.radius + 60.0
@@ -348,8 +398,9 @@ def test_closest_approach_is_drawn(record: EpisodeRecord, data: dict[str, list[p
     assert np.hypot(*(b - centre)) == pytest.approx(SCENE.obstacles[0].radius, rel=1e-5)
 
 
-def test_summary_is_readable(record: EpisodeRecord, saved: tuple[Path, float | None],
-                             data: dict[str, list[pa.RecordBatch]]) -> None:
+def test_summary_is_readable(
+    record: EpisodeRecord, saved: tuple[Path, float | None], data: dict[str, list[pa.RecordBatch]]
+) -> None:
     text = _column(data["/summary"], "TextDocument:text").flatten().to_pylist()[0]
     assert "short_two" in text and LAW.name in text and record.outcome in text
     # Two parameters per table row, each value with its unit.
@@ -364,8 +415,9 @@ def test_summary_is_readable(record: EpisodeRecord, saved: tuple[Path, float | N
     assert ("2 Hz" in text) == (saved[1] is not None) and ("full control rate" in text) == (saved[1] is None)
 
 
-def test_blueprint_shows_the_whole_episode(record: EpisodeRecord, saved: tuple[Path, float | None],
-                                           data: dict[str, list[pa.RecordBatch]]) -> None:
+def test_blueprint_shows_the_whole_episode(
+    record: EpisodeRecord, saved: tuple[Path, float | None], data: dict[str, list[pa.RecordBatch]]
+) -> None:
     path, _ = saved
     views, entries = _blueprint(path)
     plots = _time_series_views(path)
@@ -375,21 +427,21 @@ def test_blueprint_shows_the_whole_episode(record: EpisodeRecord, saved: tuple[P
     for v in plots:
         title = v["ViewBlueprint:display_name"][0]
         span = v["TimeAxis:view_range"][0]
-        assert span["start"] == 0 and end_ns <= span["end"] <= 1.05 * end_ns, title   # the whole episode
+        assert span["start"] == 0 and end_ns <= span["end"] <= 1.05 * end_ns, title  # the whole episode
         assert v["PlotLegend:visible"] == [True], title
         contents = v["ViewContents:query"]
         assert contents and all(_has_scalars(data, e) for e in contents), title
         names = [_series_name(data, e) for e in contents]
-        assert len(set(names)) == len(names), title                              # every series its own name
+        assert len(set(names)) == len(names), title  # every series its own name
         lo, hi = v["ScalarAxis:range"][0]
         even = np.linspace(0.0, record.time[-1], 5000)
         values = np.concatenate([np.interp(even, *_scalars(data, e)) for e in contents])
-        assert np.mean((values >= lo) & (values <= hi)) >= 0.99, title           # the data is in view (99 % of
+        assert np.mean((values >= lo) & (values <= hi)) >= 0.99, title  # the data is in view (99 % of
         # the time: a brief spike such as the command's kick at t = 0 may run off the plot)
-        assert "\u0307" not in title and "\u0308" not in title, title            # no combining dots
+        assert "\u0307" not in title and "\u0308" not in title, title  # no combining dots
         plotted |= set(contents)
     scalar_entities = {e[1:] for e in data if _has_scalars(data, e[1:])}
-    assert plotted == scalar_entities                                            # every series is in a plot
+    assert plotted == scalar_entities  # every series is in a plot
     titles = {v["ViewBlueprint:display_name"][0] for v in plots}
     assert {"angular width θ [deg]", "expansion rate dθ/dt [deg/s]"} <= titles
 
@@ -424,21 +476,25 @@ def _legend_box_is_free(series, corner: str, y_range, end_s: float, plot_px) -> 
 def test_legend_goes_where_the_data_leaves_room(shape: str) -> None:
     t = np.linspace(0.0, 1000.0, 2001)
     u = t / t[-1]
-    curves = {"rising": [u, u ** 2], "falling": [1 - u, (1 - u) ** 2], "peak": [np.exp(-((u - 0.5) / 0.1) ** 2)] * 2,
-              "dip": [-np.exp(-((u - 0.5) / 0.1) ** 2)] * 2,
-              "band": [np.where(np.arange(len(t)) % 2, 1.0, -1.0), np.sin(40 * u)]}[shape]
+    curves = {
+        "rising": [u, u**2],
+        "falling": [1 - u, (1 - u) ** 2],
+        "peak": [np.exp(-(((u - 0.5) / 0.1) ** 2))] * 2,
+        "dip": [-np.exp(-(((u - 0.5) / 0.1) ** 2))] * 2,
+        "band": [np.where(np.arange(len(t)) % 2, 1.0, -1.0), np.sin(40 * u)],
+    }[shape]
     series = [recording._Series(f"s/{j}", "x", f"series {j}", (0, 0, 0), t, c) for j, c in enumerate(curves)]
     plot_px = recording._Layout(8, False).plot_px
     corner, y_range = recording._legend_and_range(series, t[-1], plot_px)
     assert _legend_box_is_free(series, corner, y_range, t[-1], plot_px)
     v = np.concatenate(curves)
-    assert y_range[0] <= v.min() and v.max() <= y_range[1]                   # nothing clipped here
+    assert y_range[0] <= v.min() and v.max() <= y_range[1]  # nothing clipped here
 
 
 def test_a_brief_spike_does_not_flatten_the_plot() -> None:
     t = np.linspace(0.0, 1000.0, 20001)
     v = 1e-4 * np.sin(t / 50.0)
-    v[:10] = -0.01                                    # the command's kick in the first half second
+    v[:10] = -0.01  # the command's kick in the first half second
     lo, hi = recording._y_range([recording._Series("s", "x", "s", (0, 0, 0), t, v)])
     assert -2e-4 < lo < -1e-4 and 1e-4 < hi < 2e-4
 
@@ -447,12 +503,13 @@ def _contrast(rgb: tuple[int, int, int], background: tuple[int, int, int]) -> fl
     def luminance(c):
         lin = [(x / 255) / 12.92 if x / 255 <= 0.03928 else ((x / 255 + 0.055) / 1.055) ** 2.4 for x in c]
         return 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+
     a, b = sorted((luminance(rgb), luminance(background)))
     return (b + 0.05) / (a + 0.05)
 
 
 def test_every_colour_reads_on_light_and_dark_themes(data: dict[str, list[pa.RecordBatch]]) -> None:
-    light, dark = (255, 255, 255), (13, 16, 17)           # Rerun's light and dark view backgrounds
+    light, dark = (255, 255, 255), (13, 16, 17)  # Rerun's light and dark view backgrounds
     seen = 0
     for entity, batches in data.items():
         for b in batches:
@@ -461,25 +518,38 @@ def test_every_colour_reads_on_light_and_dark_themes(data: dict[str, list[pa.Rec
                     for packed in set(b.column(name).flatten().to_pylist()):
                         r, g, bl, alpha = (packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255, packed & 255
                         if alpha < 255:
-                            continue                      # translucent decoration (the grid)
+                            continue  # translucent decoration (the grid)
                         seen += 1
-                        assert _contrast((r, g, bl), light) >= 1.8 and _contrast((r, g, bl), dark) >= 1.8, \
-                            (entity, name, (r, g, bl))
+                        assert _contrast((r, g, bl), light) >= 1.8 and _contrast((r, g, bl), dark) >= 1.8, (
+                            entity,
+                            name,
+                            (r, g, bl),
+                        )
     assert seen > 20
-    assert _contrast((240, 240, 240), light) < 1.8                       # the test would have caught the old white
+    assert _contrast((240, 240, 240), light) < 1.8  # the test would have caught the old white
 
 
 def test_features_that_are_on_get_their_series(tmp_path: Path) -> None:
     # Lag and delay, a limit that binds, wind, and a camera with noise at 5 Hz.
-    scene = replace(SCENE, actuator=replace(SCENE.actuator, lag_s=0.5, delay_s=0.2, max_yaw_accel=0.002),
-                    wind=replace(SCENE.wind, mean=(0.0, 0.2)),
-                    sensor=replace(SCENE.sensor, width_noise_deg=0.05, rate_hz=5.0), seed=3)
+    scene = replace(
+        SCENE,
+        actuator=replace(SCENE.actuator, lag_s=0.5, delay_s=0.2, max_yaw_accel=0.002),
+        wind=replace(SCENE.wind, mean=(0.0, 0.2)),
+        sensor=replace(SCENE.sensor, width_noise_deg=0.05, rate_hz=5.0),
+        seed=3,
+    )
     rec = run_episode(make_environment(scene, LAW.policy(PARAMS)))
     assert np.any(rec.commanded[:-1] != rec.applied[:-1])
     path = _save(rec, tmp_path / "on.rrd")
     data = _read(path)
-    for entity in ("control/command/commanded", "control/command/achieved", "wind/velocity/east",
-                   "wind/velocity/north", "sensor/obstacle_1/width/estimate", "sensor/obstacle_1/width/truth"):
+    for entity in (
+        "control/command/commanded",
+        "control/command/achieved",
+        "wind/velocity/east",
+        "wind/velocity/north",
+        "sensor/obstacle_1/width/estimate",
+        "sensor/obstacle_1/width/truth",
+    ):
         assert _has_scalars(data, entity), entity
     assert "/world/uav/wind" in data
     assert _series_name(data, "sensor/obstacle_1/width/estimate") == "obstacle_1 measured"
@@ -494,19 +564,24 @@ def test_features_that_are_on_get_their_series(tmp_path: Path) -> None:
     _, achieved = _scalars(data, "control/command/achieved")
     rows = recording.smooth_rows(rec.time, rec.achieved, _step(recording.RECORD_RATE_HZ))
     np.testing.assert_array_equal(achieved, rec.achieved[rows])
-    assert len(_time_series_views(path)) == 9                       # the wind plot too
+    assert len(_time_series_views(path)) == 9  # the wind plot too
 
 
 @needs_rerun
 def test_rrd_verify_passes(saved: tuple[Path, float | None]) -> None:
-    result = subprocess.run([RERUN_EXE, "rrd", "verify", str(saved[0])], capture_output=True, text=True,
-                            env={**os.environ, "CI": "1"}, timeout=60)
+    result = subprocess.run(
+        [RERUN_EXE, "rrd", "verify", str(saved[0])],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "CI": "1"},
+        timeout=60,
+    )
     assert result.returncode == 0, result.stderr
 
 
 def test_paper_recordings_are_small_at_the_defaults(tmp_path: Path) -> None:
     """The issue's targets: the whole two_obstacles episode <= 3 MB, the gusty one <= 4 MB; full rate on request."""
-    from tasks.registry import TASKS, GALLERY
+    from tasks.registry import GALLERY, TASKS
 
     sizes = {}
     for name, limit in (("two_obstacles", 3_000_000), ("two_obstacles_gusty", 4_000_000)):
@@ -520,14 +595,13 @@ def test_paper_recordings_are_small_at_the_defaults(tmp_path: Path) -> None:
             assert len(_scalars(_read(full), "state/heading")[0]) == len(rec.time)
 
 
-def test_failed_save_leaves_no_file(record: EpisodeRecord, tmp_path: Path,
-                                    monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_save_leaves_no_file(record: EpisodeRecord, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls = {"n": 0}
     original = recording._send_series
 
     def failing(*args, **kwargs):
         calls["n"] += 1
-        if calls["n"] == 5:   # mid-save: the scene and some series are already written
+        if calls["n"] == 5:  # mid-save: the scene and some series are already written
             raise RuntimeError("disk full (simulated)")
         return original(*args, **kwargs)
 
@@ -539,8 +613,9 @@ def test_failed_save_leaves_no_file(record: EpisodeRecord, tmp_path: Path,
     assert list(target.parent.iterdir()) == []
 
 
-def test_failed_save_keeps_previous_file(record: EpisodeRecord, tmp_path: Path,
-                                         monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_save_keeps_previous_file(
+    record: EpisodeRecord, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     target = tmp_path / "episode.rrd"
     target.write_bytes(b"previous")
 
@@ -580,10 +655,18 @@ def test_non_potential_agent_has_no_damping_series(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------------------------------------------- comparison
 
+
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Run], Path]:
-    runs = [Run(run_episode(make_environment(SCENE, law.policy(law.Params()))), law.name,
-                as_dict(law.Params()), defaults=as_dict(law.Params())) for law in LAWS.values()]
+    runs = [
+        Run(
+            run_episode(make_environment(SCENE, law.policy(law.Params()))),
+            law.name,
+            as_dict(law.Params()),
+            defaults=as_dict(law.Params()),
+        )
+        for law in LAWS.values()
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         path = save_comparison(runs, tmp_path_factory.mktemp("cmp") / "compare.rrd")
@@ -594,7 +677,7 @@ def test_comparison_overlays_the_laws(compared: tuple[list[Run], Path]) -> None:
     runs, path = compared
     data = _read(path)
     laws = [r.controller for r in runs]
-    assert laws == list(LAWS)   # the paper's three and the baselines
+    assert laws == list(LAWS)  # the paper's three and the baselines
     colours = set()
     for r in runs:
         law = r.controller
@@ -611,7 +694,7 @@ def test_comparison_overlays_the_laws(compared: tuple[list[Run], Path]) -> None:
         k = np.searchsorted(r.record.time, t - 1e-9)
         np.testing.assert_array_equal(heading, np.degrees(np.unwrap(r.record.heading))[k])
         assert _series_name(data, f"{law}/sensor/obstacle_1/width/truth") == law
-    assert len(colours) == len(laws)   # each law its own colour
+    assert len(colours) == len(laws)  # each law its own colour
     labels = _column(data["/world/laws"], "Points2D:labels").flatten().to_pylist()
     assert sorted(labels) == sorted(laws)
     # Every plot overlays the three laws (the safety radius is a reference line, not a law).
@@ -622,7 +705,7 @@ def test_comparison_overlays_the_laws(compared: tuple[list[Run], Path]) -> None:
         assert owners == set(laws), v["ViewBlueprint:display_name"]
     titles = {v["ViewBlueprint:display_name"][0] for v in plots}
     assert {"angular width θ, obstacle_2 [deg]", "estimated dθ/dt, obstacle_1 [deg/s]"} <= titles
-    assert "estimated dθ/dt, obstacle_2 [deg/s]" not in titles              # never seen: nothing estimated
+    assert "estimated dθ/dt, obstacle_2 [deg/s]" not in titles  # never seen: nothing estimated
     text = _column(data["/summary"], "TextDocument:text").flatten().to_pylist()[0]
     for r in runs:
         assert f"| {r.controller} (" in text and r.record.outcome in text
@@ -641,6 +724,7 @@ def test_comparison_needs_one_scenario_and_distinct_names(record: EpisodeRecord,
 
 
 # ---------------------------------------------------------------------------------------------------- live
+
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -667,15 +751,30 @@ def _settle(path: Path, quiet_s: float = 1.0, limit_s: float = 15.0) -> None:
 # process started from one that ignores SIGINT (`make test &`, nohup, any background job) inherits the ignoring, and
 # SIGINT is how the receiver is told to write what it got. (preexec_fn would do it too, but is unsafe with the
 # threads rerun runs in this process.)
-_DEFAULT_SIGINT = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
-                   "os.execv(sys.argv[1], sys.argv[1:])")
+_DEFAULT_SIGINT = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])"
+)
 
 
 def start_receiver(port: int, out: Path) -> subprocess.Popen:
     """`rerun --save out` listening on 127.0.0.1:port, with SIGINT at its default whatever this process does."""
-    return subprocess.Popen([sys.executable, "-c", _DEFAULT_SIGINT, RERUN_EXE, "--bind", "127.0.0.1",  # type: ignore
-                             "--port", str(port), "--save", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, "CI": "1"})
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            _DEFAULT_SIGINT,
+            RERUN_EXE,
+            "--bind",
+            "127.0.0.1",  # type: ignore
+            "--port",
+            str(port),
+            "--save",
+            str(out),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "CI": "1"},
+    )
 
 
 def wait_listening(proc: subprocess.Popen, port: int) -> None:
@@ -702,7 +801,7 @@ def viewer(tmp_path: Path):
         yield f"rerun+http://127.0.0.1:{port}/proxy", out, proc
     finally:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGCONT)   # a test may have stopped it
+            proc.send_signal(signal.SIGCONT)  # a test may have stopped it
             proc.send_signal(signal.SIGINT)
             try:
                 proc.wait(10)
@@ -718,7 +817,7 @@ def test_live_stream_does_not_change_the_episode(record: EpisodeRecord, viewer, 
     with LiveStream(scenario, connect=url, decimation=20, name="live-test") as live:
         streamed = _run(on_step=live)
     for f in fields(EpisodeRecord):
-        if f.name == "law_wall_s":   # measured wall time: differs between any two runs
+        if f.name == "law_wall_s":  # measured wall time: differs between any two runs
             continue
         a, b = getattr(streamed, f.name), getattr(record, f.name)
         if isinstance(a, np.ndarray):
@@ -727,15 +826,21 @@ def test_live_stream_does_not_change_the_episode(record: EpisodeRecord, viewer, 
             assert a == b, f.name
 
     _settle(out)
-    proc.send_signal(signal.SIGINT)   # let the receiver write what it got
+    proc.send_signal(signal.SIGINT)  # let the receiver write what it got
     proc.wait(10)
     data = _read(out)
-    for entity in ("world/uav", "world/obstacles", "world/path/flown", "state/heading",
-                   "sensor/obstacle_1/width/truth", "sensor/obstacle_2/width/truth"):
+    for entity in (
+        "world/uav",
+        "world/obstacles",
+        "world/path/flown",
+        "state/heading",
+        "sensor/obstacle_1/width/truth",
+        "sensor/obstacle_2/width/truth",
+    ):
         assert "/" + entity in data, entity
     t, heading = _scalars(data, "state/heading")
     assert len(heading) == live.rows_logged
-    rows = np.searchsorted(record.time, t - 1e-9)   # which record rows were streamed
+    rows = np.searchsorted(record.time, t - 1e-9)  # which record rows were streamed
     np.testing.assert_allclose(record.time[rows], t, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(heading, np.degrees(record.heading[rows]))
     # Decimated: row 0, every 20th step after it, and the final row.
@@ -756,14 +861,31 @@ def test_live_stream_rejects_bad_options() -> None:
 def test_controller_all_streams_each_law_live(viewer, tmp_path: Path) -> None:
     """`--connect` with several laws: each law streams as its own recording; the saved file compares them."""
     from rerun.chunk import RrdReader
+
     from tasks.run import main
 
     url, out, proc = viewer
     toml = tmp_path / "short.toml"
-    toml.write_text('name = "short"\n[goal]\nposition = [200.0, 0.0]\n[uav]\nspeed = 20.0\n'
-                    '[[obstacles]]\nposition = [100.0, 3.0]\nradius = 10.0\n')
-    assert main(["--scenario", str(toml), "--controller", "all", "--connect", url, "--out",
-                 str(tmp_path / "o"), "--no-progress"]) == 0
+    toml.write_text(
+        'name = "short"\n[goal]\nposition = [200.0, 0.0]\n[uav]\nspeed = 20.0\n'
+        "[[obstacles]]\nposition = [100.0, 3.0]\nradius = 10.0\n"
+    )
+    assert (
+        main(
+            [
+                "--scenario",
+                str(toml),
+                "--controller",
+                "all",
+                "--connect",
+                url,
+                "--out",
+                str(tmp_path / "o"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     _settle(out)
     proc.send_signal(signal.SIGINT)
     proc.wait(10)
@@ -801,7 +923,7 @@ def test_live_stream_survives_a_viewer_that_dies(record: EpisodeRecord, viewer) 
 
 
 def test_live_stream_to_no_viewer_is_off_with_one_message(record: EpisodeRecord) -> None:
-    port = _free_port()   # free: nothing listens there
+    port = _free_port()  # free: nothing listens there
     messages: list[str] = []
     with LiveStream(SCENE, connect=f"rerun+http://127.0.0.1:{port}/proxy", warn=messages.append) as live:
         streamed = _run(on_step=live)
@@ -815,25 +937,40 @@ def test_live_stream_warns_by_default() -> None:
         LiveStream(connect=f"rerun+http://127.0.0.1:{_free_port()}/proxy").close()
 
 
-@pytest.mark.parametrize("address", ["127.0.0.1:9876", "http://127.0.0.1:9876/proxy", "rerun+http://127.0.0.1/proxy",
-                                     "rerun+http://127.0.0.1:9876", "rerun+http://127.0.0.1:99999/proxy", ""])
+@pytest.mark.parametrize(
+    "address",
+    [
+        "127.0.0.1:9876",
+        "http://127.0.0.1:9876/proxy",
+        "rerun+http://127.0.0.1/proxy",
+        "rerun+http://127.0.0.1:9876",
+        "rerun+http://127.0.0.1:99999/proxy",
+        "",
+    ],
+)
 def test_live_stream_rejects_a_malformed_address(address: str) -> None:
     with pytest.raises(ValueError, match="rerun[+]http://HOST:PORT/proxy"):
         LiveStream(connect=address)
 
 
-@pytest.mark.parametrize("address, host, port", [("rerun+http://127.0.0.1:9876/proxy", "127.0.0.1", 9876),
-                                                 ("rerun+https://viewer.example:443/proxy", "viewer.example", 443),
-                                                 ("rerun://[::1]:9000/proxy", "::1", 9000)])
+@pytest.mark.parametrize(
+    "address, host, port",
+    [
+        ("rerun+http://127.0.0.1:9876/proxy", "127.0.0.1", 9876),
+        ("rerun+https://viewer.example:443/proxy", "viewer.example", 443),
+        ("rerun://[::1]:9000/proxy", "::1", 9000),
+    ],
+)
 def test_live_stream_address_forms(address: str, host: str, port: int) -> None:
     assert LiveStream.parse_address(address) == (host, port)
 
 
-def test_spawn_without_a_rerun_executable_is_off_with_one_message(tmp_path: Path,
-                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+def test_spawn_without_a_rerun_executable_is_off_with_one_message(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(sys, "executable", str(tmp_path / "python"))
-    monkeypatch.setattr(LiveStream, "SPAWN_PORT", _free_port())   # no viewer there to reuse
+    monkeypatch.setattr(LiveStream, "SPAWN_PORT", _free_port())  # no viewer there to reuse
     messages: list[str] = []
     live = LiveStream(SCENE, spawn=True, warn=messages.append)
     live.close()
@@ -892,13 +1029,23 @@ def test_receiver_works_with_sigint_ignored_here() -> None:
     """The live-stream tests as a background job runs them: SIGINT ignored in the test process itself."""
     if RERUN_EXE is None:
         pytest.skip("the rerun executable is not installed")
-    tests = ["tests/test_recording.py::test_live_stream_does_not_change_the_episode[scenario-given]",
-             "tests/test_moving.py::test_live_stream_moves_the_cylinders"]
-    code = ("import signal, sys, pytest; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-            f"sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', *{tests!r}]))")
+    tests = [
+        "tests/test_recording.py::test_live_stream_does_not_change_the_episode[scenario-given]",
+        "tests/test_moving.py::test_live_stream_moves_the_cylinders",
+    ]
+    code = (
+        "import signal, sys, pytest; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+        f"sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', *{tests!r}]))"
+    )
     root = Path(__file__).resolve().parents[1]
-    proc = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "CI": "1"})
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "CI": "1"},
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "2 passed" in proc.stdout
 
@@ -912,13 +1059,18 @@ def test_a_fixed_wing_recording_has_its_bank_and_roll_rate(tmp_path: Path) -> No
     law = LAWS["tau_saccade"]
     rec = run_episode(make_environment(scenario, law.policy(law.Params())))
     data = _read(_save(rec, tmp_path / "fw.rrd", rate_hz=None, controller=law.name, params={}))
-    for entity, values in (("state/bank/achieved", rec.bank), ("state/bank/commanded", rec.bank_command),
-                           ("state/roll_rate", rec.roll_rate), ("state/turn_rate_command", rec.turn_rate_command)):
+    for entity, values in (
+        ("state/bank/achieved", rec.bank),
+        ("state/bank/commanded", rec.bank_command),
+        ("state/roll_rate", rec.roll_rate),
+        ("state/turn_rate_command", rec.turn_rate_command),
+    ):
         t, v = _scalars(data, entity)
         np.testing.assert_allclose(v, np.degrees(values), rtol=1e-12)
     assert np.max(np.abs(rec.bank)) > np.radians(10.0)
     titles = {v["ViewBlueprint:display_name"][0] for v in _time_series_views(tmp_path / "fw.rrd")}
     assert {"bank φ [deg]", "roll rate dφ/dt [deg/s]"} <= titles
-    plain = run_episode(make_environment(replace(scenario, uav=replace(scenario.uav, model="unicycle")),
-                                         law.policy(law.Params())))
+    plain = run_episode(
+        make_environment(replace(scenario, uav=replace(scenario.uav, model="unicycle")), law.policy(law.Params()))
+    )
     assert not any("bank" in e or "roll_rate" in e for e in _read(_save(plain, tmp_path / "uni.rrd")))

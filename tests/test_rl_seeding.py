@@ -11,11 +11,11 @@ import gymnasium
 import numpy as np
 from absl.testing import absltest
 from dm_env import test_utils
+from test_batch import assert_records_identical
 
 import tasks.gym_envs  # noqa: F401
 from tasks.generators import generate, make_params
 from tasks.learning import two_obstacles_short, two_obstacles_short_disturbed
-from test_batch import assert_records_identical
 from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.rl.env import UavEnv
@@ -41,12 +41,12 @@ def test_reset_with_a_seed_reproduces_and_plain_resets_are_new():
         _, info = env.reset(seed=seed)
         seeds.append(info["episode_seed"])
         runs.append(fly(env))
-    assert seeds[0] == seeds[3] == 5 and seeds[1:3] == seeds[4:6]           # the sequence replays
-    assert len(set(seeds[:3])) == 3                                          # each plain reset is a new episode
+    assert seeds[0] == seeds[3] == 5 and seeds[1:3] == seeds[4:6]  # the sequence replays
+    assert len(set(seeds[:3])) == 3  # each plain reset is a new episode
     for a, b in ((0, 3), (1, 4), (2, 5)):
         np.testing.assert_array_equal(runs[a][0], runs[b][0])
         assert_records_identical(runs[a][1], runs[b][1])
-    for a, b in ((0, 1), (1, 2), (0, 2)):   # every source differs: turbulence, noise and dropout
+    for a, b in ((0, 1), (1, 2), (0, 2)):  # every source differs: turbulence, noise and dropout
         ra, rb = runs[a][1], runs[b][1]
         assert not np.array_equal(ra.wind_east, rb.wind_east)
         assert not np.array_equal(ra.bearing - ra.true_bearing, rb.bearing - rb.true_bearing)
@@ -63,7 +63,7 @@ def test_the_episode_seed_is_the_scenarios_seed_everywhere():
     _, gym_record = fly(env, 60)
     reference = make_environment(replace(two_obstacles_short_disturbed, seed=k))
     steps = iter(range(60))
-    turn = float(np.float32(0.02)) * two_obstacles_short_disturbed.actuator.max_yaw_accel   # the env's action
+    turn = float(np.float32(0.02)) * two_obstacles_short_disturbed.actuator.max_yaw_accel  # the env's action
     record = run_episode(reference, agent=lambda obs: turn if next(steps, None) is not None else 0.0)
     assert record.scenario.seed == gym_record.scenario.seed == k
     np.testing.assert_array_equal(record.xy[:61], gym_record.xy)
@@ -84,7 +84,7 @@ def test_random_field_draws_a_new_world_every_reset_and_the_campaigns_world_for_
 
 
 def test_a_world_over_the_slots_is_redrawn():
-    values = dict(length_m=150.0, half_width_m=60.0, clear_radius_m=20.0, density_per_km2=200.0)   # 3.6 on average
+    values = dict(length_m=150.0, half_width_m=60.0, clear_radius_m=20.0, density_per_km2=200.0)  # 3.6 on average
     env = gymnasium.make("uav_mj/RandomField-v0", slots=2, **values)
     params = make_params("random_field", values)
     crowded = next(s for s in range(100) if len(generate("random_field", params, s).obstacles) > 2)
@@ -107,9 +107,9 @@ def test_dm_control_task_seed_draws_new_episodes_reproducibly():
 
     a, b, fixed = winds(42), winds(42), winds(None)
     for x, y in zip(a, b):
-        np.testing.assert_array_equal(x, y)                   # the same task seed, the same episodes
+        np.testing.assert_array_equal(x, y)  # the same task seed, the same episodes
     assert not np.array_equal(a[0], a[1]) and not np.array_equal(a[1], a[2])
-    for x in fixed[1:]:                                        # no task seed: the scenario's seed every time
+    for x in fixed[1:]:  # no task seed: the scenario's seed every time
         np.testing.assert_array_equal(x, fixed[0])
 
 

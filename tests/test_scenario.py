@@ -7,16 +7,15 @@ from pathlib import Path
 
 import pytest
 
+from tasks.registry import TASKS
 from uav_mj.errors import InputError, ValidationError
 from uav_mj.scenario import Goal, Obstacle, Scenario, load_scenario, scenario_from_dict
-from tasks.registry import TASKS
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "tasks" / "scenarios" / "example.toml"
 
 
 def base() -> dict:
-    return {"name": "t", "goal": {"position": [1000.0, 0.0]},
-            "obstacles": [{"position": [500.0, 0.5], "radius": 20.0}]}
+    return {"name": "t", "goal": {"position": [1000.0, 0.0]}, "obstacles": [{"position": [500.0, 0.5], "radius": 20.0}]}
 
 
 def rejects(data: dict, field: str) -> ValidationError:
@@ -56,10 +55,20 @@ def test_obstacles_get_default_names_and_tasks_are_valid():
 
 
 POSITIVE_FIELDS = [
-    ("uav", "speed"), ("uav", "radius"), ("uav", "safety_radius"), ("goal", "radius"), ("sensor", "range"),
-    ("obstacles", "radius"), ("obstacles", "estimated_radius"), ("actuator", "max_yaw_accel"),
-    ("sim", "timestep_s"), ("sim", "control_period_s"), ("sim", "time_limit_s"),
-    ("sensor", "rate_hz"), ("sensor", "estimator_window_s"), ("sensor", "estimator_process_noise"),
+    ("uav", "speed"),
+    ("uav", "radius"),
+    ("uav", "safety_radius"),
+    ("goal", "radius"),
+    ("sensor", "range"),
+    ("obstacles", "radius"),
+    ("obstacles", "estimated_radius"),
+    ("actuator", "max_yaw_accel"),
+    ("sim", "timestep_s"),
+    ("sim", "control_period_s"),
+    ("sim", "time_limit_s"),
+    ("sensor", "rate_hz"),
+    ("sensor", "estimator_window_s"),
+    ("sensor", "estimator_process_noise"),
     ("sensor", "estimator_width_noise_rad"),
 ]
 
@@ -73,10 +82,19 @@ def test_non_positive_nan_or_infinite_values_are_rejected(section, key, value):
 
 
 @pytest.mark.parametrize("section,key", [("uav", "start"), ("goal", "position"), ("obstacles", "position")])
-@pytest.mark.parametrize("value,suffix", [
-    ([1.0], ""), ([1.0, 2.0, 3.0], ""), ("x", ""), (5.0, ""),
-    (["a", 1.0], "[0]"), ([math.nan, 0.0], "[0]"), ([0.0, math.inf], "[1]"), ([0.0, True], "[1]"),
-])
+@pytest.mark.parametrize(
+    "value,suffix",
+    [
+        ([1.0], ""),
+        ([1.0, 2.0, 3.0], ""),
+        ("x", ""),
+        (5.0, ""),
+        (["a", 1.0], "[0]"),
+        ([math.nan, 0.0], "[0]"),
+        ([0.0, math.inf], "[1]"),
+        ([0.0, True], "[1]"),
+    ],
+)
 def test_positions_must_be_two_finite_numbers(section, key, value, suffix):
     field = f"obstacles[0].{key}" if section == "obstacles" else f"{section}.{key}"
     rejects(with_(section, key, value), field + suffix)
@@ -84,7 +102,7 @@ def test_positions_must_be_two_finite_numbers(section, key, value, suffix):
 
 def test_obstacle_overlapping_the_start_is_rejected():
     data = base()
-    data["obstacles"][0]["position"] = [20.0, 0.0]     # 20 <= 20 + 5
+    data["obstacles"][0]["position"] = [20.0, 0.0]  # 20 <= 20 + 5
     err = rejects(data, "obstacles[0].position")
     assert "overlaps" in err.allowed
 
@@ -136,16 +154,19 @@ def test_unknown_key_at_any_level_is_rejected(section):
     assert "allowed keys" in err.allowed
 
 
-@pytest.mark.parametrize("data_change,field", [
-    (lambda d: d.setdefault("uav", {}).update(speed="fast"), "uav.speed"),
-    (lambda d: d.setdefault("uav", {}).update(heading_deg=True), "uav.heading_deg"),
-    (lambda d: d.setdefault("sensor", {}).update(slots=1.5), "sensor.slots"),
-    (lambda d: d.update(name=3), "name"),
-    (lambda d: d.update(name="has space"), "name"),
-    (lambda d: d.update(uav=5), "uav"),
-    (lambda d: d.update(obstacles={"position": [1, 2]}), "obstacles"),
-    (lambda d: d["obstacles"][0].update(name=7), "obstacles[0].name"),
-])
+@pytest.mark.parametrize(
+    "data_change,field",
+    [
+        (lambda d: d.setdefault("uav", {}).update(speed="fast"), "uav.speed"),
+        (lambda d: d.setdefault("uav", {}).update(heading_deg=True), "uav.heading_deg"),
+        (lambda d: d.setdefault("sensor", {}).update(slots=1.5), "sensor.slots"),
+        (lambda d: d.update(name=3), "name"),
+        (lambda d: d.update(name="has space"), "name"),
+        (lambda d: d.update(uav=5), "uav"),
+        (lambda d: d.update(obstacles={"position": [1, 2]}), "obstacles"),
+        (lambda d: d["obstacles"][0].update(name=7), "obstacles[0].name"),
+    ],
+)
 def test_wrong_types_are_rejected(data_change, field):
     data = base()
     data_change(data)
@@ -154,8 +175,10 @@ def test_wrong_types_are_rejected(data_change, field):
 
 def test_duplicate_obstacle_names_are_rejected():
     data = base()
-    data["obstacles"] = [{"position": [400.0, 0.0], "radius": 5.0, "name": "a"},
-                         {"position": [600.0, 0.0], "radius": 5.0, "name": "a"}]
+    data["obstacles"] = [
+        {"position": [400.0, 0.0], "radius": 5.0, "name": "a"},
+        {"position": [600.0, 0.0], "radius": 5.0, "name": "a"},
+    ]
     rejects(data, "obstacles[1].name")
 
 
@@ -205,28 +228,32 @@ def test_nan_in_toml_is_rejected(tmp_path):
 
 # ---------------------------------------------------------------------------------------------------- the camera
 
+
 def test_camera_defaults_are_the_geometric_paper_camera():
     s = scenario_from_dict(base())
     assert (s.sensor.mode, s.sensor.effective_estimator, s.sensor.every(0.05)) == ("geometric", "finite_difference", 1)
     r = scenario_from_dict(with_("sensor", "mode", "rendered"))
     assert (r.sensor.resolution, r.sensor.faces, r.sensor.effective_estimator) == (256, 4, "least_squares")
-    assert r.sensor.period_s(0.05) == pytest.approx(0.2)          # 5 Hz by default for the rendered camera
+    assert r.sensor.period_s(0.05) == pytest.approx(0.2)  # 5 Hz by default for the rendered camera
 
 
-@pytest.mark.parametrize("key,value,needle", [
-    ("mode", "camera", "geometric, rendered"),
-    ("mode", 1, "must be a string"),
-    ("resolution", 255, "even"),
-    ("resolution", 8, "from 16"),
-    ("resolution", 4096, "2048"),
-    ("resolution", 256.0, "integer"),
-    ("resolution", True, "integer"),
-    ("faces", 5, "4, 6"),
-    ("faces", 4.0, "integer"),
-    ("rate_hz", 7.0, "divided by a whole number"),
-    ("rate_hz", 40.0, "divided by a whole number"),
-    ("estimator", "median", "finite_difference, kalman, least_squares"),
-])
+@pytest.mark.parametrize(
+    "key,value,needle",
+    [
+        ("mode", "camera", "geometric, rendered"),
+        ("mode", 1, "must be a string"),
+        ("resolution", 255, "even"),
+        ("resolution", 8, "from 16"),
+        ("resolution", 4096, "2048"),
+        ("resolution", 256.0, "integer"),
+        ("resolution", True, "integer"),
+        ("faces", 5, "4, 6"),
+        ("faces", 4.0, "integer"),
+        ("rate_hz", 7.0, "divided by a whole number"),
+        ("rate_hz", 40.0, "divided by a whole number"),
+        ("estimator", "median", "finite_difference, kalman, least_squares"),
+    ],
+)
 def test_camera_keys_are_validated(key, value, needle):
     err = rejects(with_("sensor", key, value), f"sensor.{key}")
     assert needle in str(err) or needle in err.allowed, str(err)
@@ -240,8 +267,15 @@ def test_utf8_byte_order_mark_is_accepted(tmp_path):
     assert s.name == "bom" and s.goal.position == (1000.0, 0.0)
 
 
-@pytest.mark.parametrize("file_name, name", [("my scenario.toml", "my_scenario"), ("plain.toml", "plain"),
-                                             ("-dash  été.v2.toml", "dash_t_.v2"), ("  .toml", "scenario")])
+@pytest.mark.parametrize(
+    "file_name, name",
+    [
+        ("my scenario.toml", "my_scenario"),
+        ("plain.toml", "plain"),
+        ("-dash  été.v2.toml", "dash_t_.v2"),
+        ("  .toml", "scenario"),
+    ],
+)
 def test_name_from_the_file_name_is_made_valid(tmp_path, file_name, name):
     path = tmp_path / file_name
     path.write_text("[goal]\nposition = [1000.0, 0.0]\n", encoding="utf-8")

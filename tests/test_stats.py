@@ -8,13 +8,16 @@ import pytest
 from uav_mj.stats import _t_quantile, paired_bootstrap, paired_t, wilson
 
 
-@pytest.mark.parametrize("k, n, low, high", [
-    (81, 263, 0.2553, 0.3662),   # Newcombe 1998 example (a)
-    (15, 148, 0.0624, 0.1605),   # example (b)
-    (0, 20, 0.0, 0.1611),        # example (c)
-    (1, 29, 0.0061, 0.1718),     # example (d)
-    (5, 10, 0.2366, 0.7634),
-])
+@pytest.mark.parametrize(
+    "k, n, low, high",
+    [
+        (81, 263, 0.2553, 0.3662),  # Newcombe 1998 example (a)
+        (15, 148, 0.0624, 0.1605),  # example (b)
+        (0, 20, 0.0, 0.1611),  # example (c)
+        (1, 29, 0.0061, 0.1718),  # example (d)
+        (5, 10, 0.2366, 0.7634),
+    ],
+)
 def test_wilson_known_values(k: int, n: int, low: float, high: float) -> None:
     iv = wilson(k, n)
     assert iv.estimate == pytest.approx(k / n)

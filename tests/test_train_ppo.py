@@ -18,8 +18,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_train_ppo_trains_compares_and_writes(tmp_path):
     example = runpy.run_path(str(ROOT / "examples" / "train_ppo.py"), run_name="train_ppo")
-    result = example["main"](["--task", "two_obstacles_short", "--steps", "2048", "--envs", "2",
-                              "--eval-seeds", "2", "--out", str(tmp_path)])
+    result = example["main"](
+        ["--task", "two_obstacles_short", "--steps", "2048", "--envs", "2", "--eval-seeds", "2", "--out", str(tmp_path)]
+    )
     assert (tmp_path / "ppo_two_obstacles_short.zip").exists()
     assert (tmp_path / "vecnormalize_two_obstacles_short.pkl").exists()
     with open(tmp_path / "comparison.csv", encoding="utf-8") as f:
@@ -28,7 +29,7 @@ def test_train_ppo_trains_compares_and_writes(tmp_path):
     assert all(sum(r["law"] == law for r in rows) == 2 for law in ("ppo", "distance"))
     assert {r["seed"] for r in rows} == {"10000", "10001"}
     assert all(r["outcome"] in ("reached_goal", "collision", "timeout") for r in rows)
-    assert result["success"]["expansion_rate"] == 1.0           # the laws fly the short task
+    assert result["success"]["expansion_rate"] == 1.0  # the laws fly the short task
     table = (tmp_path / "comparison.md").read_text(encoding="utf-8")
     assert "ppo - expansion_rate" in table and "PPO trained 2048 steps on 2 lanes of the vector environment" in table
 
@@ -47,8 +48,8 @@ def test_the_sb3_adapter_of_the_vector_env_flies_the_single_envs_episodes():
     a, b = lanes.reset(), single.reset()
     assert (a == b).all()
     ends = 0
-    for t in range(420):
-        actions = np.zeros((3, 1), np.float32)                     # straight ahead: into the first cylinder
+    for _t in range(420):
+        actions = np.zeros((3, 1), np.float32)  # straight ahead: into the first cylinder
         (oa, ra, da, ia), (ob, rb, db, ib) = lanes.step(actions), single.step(actions)
         assert (oa == ob).all() and (ra == rb).all() and (da == db).all()
         for i in np.flatnonzero(da):

@@ -8,9 +8,9 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+from test_batch import assert_records_identical
 
 import tasks.gym_envs  # noqa: F401  (registers the ids)
-from test_batch import assert_records_identical
 from uav_mj.errors import ValidationError
 from uav_mj.outputs.record import EXTEND_ROWS
 
@@ -18,12 +18,20 @@ SHORT = "uav_mj/TwoObstaclesShortDisturbed-v0"
 
 
 def pair(env_id: str, n: int, max_episode_steps: int | None = None, **kwargs):
-    vector = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
-                                **({} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}),
-                                **kwargs)
-    sync = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="sync",
-                              **({} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}),
-                              **kwargs)
+    vector = gymnasium.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        **({} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}),
+        **kwargs,
+    )
+    sync = gymnasium.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="sync",
+        **({} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}),
+        **kwargs,
+    )
     return vector, sync
 
 
@@ -67,7 +75,7 @@ def fly(vector, sync, steps: int, n: int, seed) -> dict[str, int]:
                 seen["compared"] += 1
         if "_record" in iv:
             seen["ends"] += int(iv["_record"].sum())
-        if "_scenario" in iv:                          # the reset info of lanes that started a new episode
+        if "_scenario" in iv:  # the reset info of lanes that started a new episode
             for i in np.flatnonzero(iv["_scenario"]):
                 assert iv["scenario"][i] == is_["scenario"][i]
                 seen["worlds"].add(tuple(o.position for o in iv["scenario"][i].obstacles))
@@ -95,10 +103,19 @@ def test_vector_env_equals_single_envs_through_autoresets():
 
 def test_vector_env_equals_single_envs_on_new_random_worlds():
     n = 3
-    vector, sync = pair("uav_mj/RandomField-v0", n, max_episode_steps=80, flatten=True, length_m=150.0,
-                        half_width_m=60.0, clear_radius_m=20.0, density_per_km2=600.0, slots=16)
+    vector, sync = pair(
+        "uav_mj/RandomField-v0",
+        n,
+        max_episode_steps=80,
+        flatten=True,
+        length_m=150.0,
+        half_width_m=60.0,
+        clear_radius_m=20.0,
+        density_per_km2=600.0,
+        slots=16,
+    )
     seen = fly(vector, sync, 250, n, seed=[5, 6, 9])
-    assert seen["ends"] >= 6 and len(seen["worlds"]) >= 6   # every autoreset flies a new world
+    assert seen["ends"] >= 6 and len(seen["worlds"]) >= 6  # every autoreset flies a new world
     vector.close(), sync.close()
 
 
@@ -107,13 +124,13 @@ def test_a_physics_error_ends_only_its_lane_as_in_a_single_env():
     vector, sync = pair(SHORT, n)
     vector.reset(seed=0), sync.reset(seed=0)
     a = np.zeros((n, 1), dtype=np.float32)
-    a[1] = np.nan                                     # MuJoCo rejects the control: physics_error
+    a[1] = np.nan  # MuJoCo rejects the control: physics_error
     outs = vector.step(a), sync.step(a)
     for x, y in zip(outs[0][:4], outs[1][:4]):
         same(x, y)
     assert outs[0][2].tolist() == [False, True, False] and outs[0][1][1] == 0.0
     assert outs[0][4]["outcome"][1] == "physics_error" and "BADCTRL" in outs[0][4]["error"][1]
-    for t in range(3):                                # lane 1 restarts on the next step, the others fly on
+    for _t in range(3):  # lane 1 restarts on the next step, the others fly on
         for x, y in zip(vector.step(np.zeros((n, 1), np.float32))[:4], sync.step(np.zeros((n, 1), np.float32))[:4]):
             same(x, y)
     vector.close(), sync.close()
@@ -145,35 +162,45 @@ def test_memory_follows_the_running_lanes_not_the_episodes_flown():
     kernel = vector.unwrapped._kernel
     assert ends >= 250
     assert len(kernel.record.blocks) <= 2 * n + 2
-    rows = sum(b.arrays["time"].size for b in kernel.record.blocks)      # allocated (step, lane) rows
-    assert rows <= (15 + 1 + EXTEND_ROWS) * n   # the running episodes' rows and one short block
+    rows = sum(b.arrays["time"].size for b in kernel.record.blocks)  # allocated (step, lane) rows
+    assert rows <= (15 + 1 + EXTEND_ROWS) * n  # the running episodes' rows and one short block
     assert sum(s is not None for s in kernel.scenarios) == n
     vector.close()
 
 
-@pytest.mark.parametrize(("env_id", "kwargs"), [
-    ("uav_mj/CrossingCylinder-v0", {}),                               # a moving cylinder
-    ("uav_mj/TwoObstaclesLag-v0", {}),                                # lag, delay and a bank limit that binds
-    ("uav_mj/Scenario-v0", {"scenario": "rendered"}),                  # the rendered camera, lane by lane
-    ("uav_mj/Scenario-v0", {"scenario": "fixed_wing"}),                # a banking fixed wing, its camera naive
-])
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("uav_mj/CrossingCylinder-v0", {}),  # a moving cylinder
+        ("uav_mj/TwoObstaclesLag-v0", {}),  # lag, delay and a bank limit that binds
+        ("uav_mj/Scenario-v0", {"scenario": "rendered"}),  # the rendered camera, lane by lane
+        ("uav_mj/Scenario-v0", {"scenario": "fixed_wing"}),  # a banking fixed wing, its camera naive
+    ],
+)
 def test_vector_env_equals_single_envs_on_every_feature(env_id, kwargs):
     if kwargs.get("scenario") in ("rendered", "fixed_wing"):
         from dataclasses import replace
 
         from tasks.learning import two_obstacles_short
         from uav_mj.scenario import SensorSpec
+
         if kwargs["scenario"] == "rendered":
             kwargs = {"scenario": replace(two_obstacles_short, sensor=SensorSpec(mode="rendered", resolution=32))}
         else:
-            kwargs = {"scenario": replace(two_obstacles_short, sensor=SensorSpec(roll_compensation=False),
-                                          uav=replace(two_obstacles_short.uav, model="fixed_wing",
-                                                      roll_time_constant_s=0.3, max_bank_deg=20.0))}
+            kwargs = {
+                "scenario": replace(
+                    two_obstacles_short,
+                    sensor=SensorSpec(roll_compensation=False),
+                    uav=replace(
+                        two_obstacles_short.uav, model="fixed_wing", roll_time_constant_s=0.3, max_bank_deg=20.0
+                    ),
+                )
+            }
     vector, sync = pair(env_id, 2, **kwargs)
     same(vector.reset(seed=3)[0], sync.reset(seed=3)[0])
     rng = np.random.default_rng(0)
     for _ in range(150):
-        a = rng.uniform(-1.0, 1.0, (2, 1)).astype(np.float32)   # full turns: the bank limit binds
+        a = rng.uniform(-1.0, 1.0, (2, 1)).astype(np.float32)  # full turns: the bank limit binds
         for x, y in zip(vector.step(a)[:4], sync.step(a)[:4]):
             same(x, y)
     vector.close(), sync.close()

@@ -20,10 +20,14 @@ from importlib import import_module
 from typing import Any
 
 _EXPORTS = {
-    "fly": "uav_mj.api", "Flight": "uav_mj.api",
-    "load_scenario": "uav_mj.scenario", "Scenario": "uav_mj.scenario",
-    "make_environment": "uav_mj.env", "run_episode": "uav_mj.episode",
-    "run_batch": "uav_mj.batch", "iter_batch": "uav_mj.batch",
+    "fly": "uav_mj.api",
+    "Flight": "uav_mj.api",
+    "load_scenario": "uav_mj.scenario",
+    "Scenario": "uav_mj.scenario",
+    "make_environment": "uav_mj.env",
+    "run_episode": "uav_mj.episode",
+    "run_batch": "uav_mj.batch",
+    "iter_batch": "uav_mj.batch",
     "evaluate": "uav_mj.outputs.metrics",
 }
 __all__ = sorted(_EXPORTS)

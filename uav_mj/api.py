@@ -22,8 +22,8 @@ from uav_mj.scenario import Scenario
 class Flight(NamedTuple):
     record: EpisodeRecord
     metrics: EpisodeMetrics
-    summary: dict[str, Any]          # the summary JSON's content (docs/outputs.md)
-    recording: Path | None           # the .rrd written, if `rrd` was given
+    summary: dict[str, Any]  # the summary JSON's content (docs/outputs.md)
+    recording: Path | None  # the .rrd written, if `rrd` was given
 
 
 def resolve_scenario(scenario: Scenario | str | Path) -> tuple[Scenario, str]:
@@ -39,11 +39,17 @@ def resolve_scenario(scenario: Scenario | str | Path) -> tuple[Scenario, str]:
     if path.suffix == ".toml" or path.exists():
         s = load_scenario(path)
         return s, s.name
-    return get_task(str(scenario)), str(scenario)   # raises the unknown-task error, with the valid names
+    return get_task(str(scenario)), str(scenario)  # raises the unknown-task error, with the valid names
 
 
-def fly(scenario: Scenario | str | Path, law: Any = "expansion_rate", *, rrd: str | Path | None = None,
-        near_miss_m: float = NEAR_MISS_M, **params: Any) -> Flight:
+def fly(
+    scenario: Scenario | str | Path,
+    law: Any = "expansion_rate",
+    *,
+    rrd: str | Path | None = None,
+    near_miss_m: float = NEAR_MISS_M,
+    **params: Any,
+) -> Flight:
     """Fly one episode on the reference engine (the dm_control Task) and evaluate it.
 
     `law`: a registered law's name (`controllers.registry.LAWS`) or a `Law`; `params` override its parameters
@@ -53,8 +59,8 @@ def fly(scenario: Scenario | str | Path, law: Any = "expansion_rate", *, rrd: st
     from uav_mj.env import make_environment
     from uav_mj.episode import run_episode
     from uav_mj.outputs.metrics import evaluate
-    from uav_mj.params import from_mapping
     from uav_mj.outputs.summary import summary
+    from uav_mj.params import from_mapping
 
     s, name = resolve_scenario(scenario)
     law = get_law(law) if isinstance(law, str) else law
@@ -66,6 +72,14 @@ def fly(scenario: Scenario | str | Path, law: Any = "expansion_rate", *, rrd: st
         from uav_mj.outputs.rrd import save_recording
 
         path = save_recording(record, rrd, controller=law.label, params=law.as_flown(p, s))
-    data = summary(name, law.name, law.as_flown(p, s), metrics, None if path is None else str(path), s, record.error,
-                   privileged=law.privileged)
+    data = summary(
+        name,
+        law.name,
+        law.as_flown(p, s),
+        metrics,
+        None if path is None else str(path),
+        s,
+        record.error,
+        privileged=law.privileged,
+    )
     return Flight(record, metrics, data, path)

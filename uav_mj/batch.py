@@ -27,7 +27,7 @@ world's: 13 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the
 
 from __future__ import annotations
 
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -39,8 +39,9 @@ from uav_mj.scenario import Scenario
 __all__ = ["run_batch", "iter_batch", "group_key"]
 
 
-def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[PolicySpec],
-              nthread: int = 1) -> list[EpisodeRecord]:
+def run_batch(
+    scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[PolicySpec], nthread: int = 1
+) -> list[EpisodeRecord]:
     """Fly every scenario to its end under its policy; one record per scenario, in order.
 
     `policies`: one for all scenarios, or one per scenario. A policy is a callable `Observation -> SteeringTerms`
@@ -54,8 +55,9 @@ def run_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Pol
     return records  # type: ignore[return-value]
 
 
-def iter_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[PolicySpec],
-               nthread: int = 1) -> Iterator[tuple[int, EpisodeRecord]]:
+def iter_batch(
+    scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[PolicySpec], nthread: int = 1
+) -> Iterator[tuple[int, EpisodeRecord]]:
     """`run_batch`, yielding (index, record) of each episode as it ends, so a caller that keeps only what it needs
     of each record (a campaign keeps a row) holds memory for the episodes in flight only."""
     scenarios = list(scenarios)
@@ -63,9 +65,10 @@ def iter_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Po
         policies = [policies] * len(scenarios)
     policies = list(policies)
     if len(policies) != len(scenarios):
-        raise ValueError(f"got {len(scenarios)} scenarios but {len(policies)} policies: pass one policy, or one "
-                         "per scenario")
-    Steering(policies)   # every policy checked before anything flies
+        raise ValueError(
+            f"got {len(scenarios)} scenarios but {len(policies)} policies: pass one policy, or one per scenario"
+        )
+    Steering(policies)  # every policy checked before anything flies
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(scenarios):
         groups.setdefault(group_key(s), []).append(i)
@@ -75,7 +78,7 @@ def iter_batch(scenarios: Sequence[Scenario], policies: PolicySpec | Sequence[Po
             yield members[j], record
 
 
-MAX_LANES = 64   # simulations in flight per group; a lane whose episode ends takes the group's next episode
+MAX_LANES = 64  # simulations in flight per group; a lane whose episode ends takes the group's next episode
 
 
 class _Group:
@@ -84,18 +87,17 @@ class _Group:
 
     def __init__(self, scenarios: list[Scenario], policies: list[PolicySpec], nthread: int) -> None:
         self.scenarios, self.policies = scenarios, policies
-        self.lockstep = Lockstep(scenarios[0], min(len(scenarios), MAX_LANES), max(s.slots for s in scenarios),
-                                 nthread)
+        self.lockstep = Lockstep(scenarios[0], min(len(scenarios), MAX_LANES), max(s.slots for s in scenarios), nthread)
 
     def run(self) -> Iterator[tuple[int, EpisodeRecord]]:
         """(episode, record) of each episode of the group as it ends."""
         e, sim = len(self.scenarios), self.lockstep
         qpos, qvel, ctrl, time = sim.qpos, sim.qvel, sim.ctrl, sim.time
-        sims = np.arange(sim.nsim)                   # each lane's simulation
-        kernel = sim.begin(self.scenarios[: sim.nsim], sims)   # episodes 0 .. nsim-1 (numbered as the group's)
+        sims = np.arange(sim.nsim)  # each lane's simulation
+        kernel = sim.begin(self.scenarios[: sim.nsim], sims)  # episodes 0 .. nsim-1 (numbered as the group's)
         steering = Steering(self.policies[: sim.nsim])
-        waiting = sim.nsim                           # the next episode to start
-        cols: slice | np.ndarray = slice(None)       # `sims` as an index: a plain slice while it is 0 .. nsim-1
+        waiting = sim.nsim  # the next episode to start
+        cols: slice | np.ndarray = slice(None)  # `sims` as an index: a plain slice while it is 0 .. nsim-1
         try:
             while len(sims):
                 episodes = kernel.ids
@@ -111,7 +113,7 @@ class _Group:
                 for j in np.flatnonzero(ended):
                     yield episodes[j], kernel.finish(episodes[j], PHYSICS_ERROR, messages[j])
                 survivors = np.flatnonzero(~ended)
-                if len(survivors) < len(sims):   # the failed lanes take no new state
+                if len(survivors) < len(sims):  # the failed lanes take no new state
                     kernel.select(~ended)
                     steering.select(survivors)
                     free, sims = sims[ended], sims[~ended]
@@ -129,9 +131,9 @@ class _Group:
                         steering.select(np.flatnonzero(~done))
                         free, sims = np.concatenate([free, sims[done]]), sims[~done]
                 cols = sims
-                if len(free) and waiting < e:   # the freed simulations start the group's next episodes
+                if len(free) and waiting < e:  # the freed simulations start the group's next episodes
                     new = np.arange(waiting, min(e, waiting + len(free)))
-                    free = np.sort(free)   # mujoco.batch takes sorted ids
+                    free = np.sort(free)  # mujoco.batch takes sorted ids
                     kernel.extend(sim.begin([self.scenarios[i] for i in new], free[: len(new)]))
                     steering.extend([self.policies[i] for i in new])
                     sims = cols = np.concatenate([sims, free[: len(new)]])

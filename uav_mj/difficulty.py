@@ -15,26 +15,26 @@ import numpy as np
 from uav_mj.fixed_wing import GRAVITY
 from uav_mj.scenario import Scenario
 
-CORRIDOR_M = 50.0            # half-width of the corridor the static measures look at (m)
-NOMINAL_BANK_DEG = 30.0      # bank limit assumed for the minimum turn radius when a scenario sets none
+CORRIDOR_M = 50.0  # half-width of the corridor the static measures look at (m)
+NOMINAL_BANK_DEG = 30.0  # bank limit assumed for the minimum turn radius when a scenario sets none
 TRAVERSABILITY_STEP_M = 5.0  # grid spacing of the traversability probe points (m)
-TRAVERSABILITY_RAYS = 8      # ray directions per probe point (AvoidBench: 8)
-TRAVERSABILITY_CHUNK = 1 << 21   # most (point, ray, cylinder) entries built at once (bounds the memory, not the result)
-SURVIVAL_POINTS = 11         # static vehicles along the course for survivability: start, every 10 %, goal
+TRAVERSABILITY_RAYS = 8  # ray directions per probe point (AvoidBench: 8)
+TRAVERSABILITY_CHUNK = 1 << 21  # most (point, ray, cylinder) entries built at once (bounds the memory, not the result)
+SURVIVAL_POINTS = 11  # static vehicles along the course for survivability: start, every 10 %, goal
 
 
 @dataclass(frozen=True)
 class Difficulty:
-    density_per_km2: float       # lambda: standing obstacle centres in the corridor per km^2
-    mean_radius_m: float         # A = mean radius of those obstacles + the UAV radius
-    coverage: float              # eta = lambda pi A^2 (the Boolean model's intensity of covered area)
-    mean_free_path_m: float      # 1 / (2 lambda A): mean straight flight to first contact
-    min_turn_radius_m: float     # V^2 / (g tan(bank)), bank = the bank limit (Scenario.bank_limit_deg) or NOMINAL_BANK_DEG
-    free_path_ratio: float       # mean free path over the minimum turn radius
-    traversability: float        # AvoidBench: mean free ray length over the probe grid / UAV diameter
-    relative_gap_size: float     # AvoidBench: (mean nearest-neighbour spacing - mean obstacle width) / UAV diameter
-    survivability_s: float       # mean survival time of static vehicles along the course (movers only; NaN: none)
-    survival_at_start_s: float   # survival time of a vehicle standing at the start (NaN: no movers)
+    density_per_km2: float  # lambda: standing obstacle centres in the corridor per km^2
+    mean_radius_m: float  # A = mean radius of those obstacles + the UAV radius
+    coverage: float  # eta = lambda pi A^2 (the Boolean model's intensity of covered area)
+    mean_free_path_m: float  # 1 / (2 lambda A): mean straight flight to first contact
+    min_turn_radius_m: float  # V^2 / (g tan(bank)), bank = the bank limit (Scenario.bank_limit_deg) or NOMINAL_BANK_DEG
+    free_path_ratio: float  # mean free path over the minimum turn radius
+    traversability: float  # AvoidBench: mean free ray length over the probe grid / UAV diameter
+    relative_gap_size: float  # AvoidBench: (mean nearest-neighbour spacing - mean obstacle width) / UAV diameter
+    survivability_s: float  # mean survival time of static vehicles along the course (movers only; NaN: none)
+    survival_at_start_s: float  # survival time of a vehicle standing at the start (NaN: no movers)
 
 
 def corridor_frame(s: Scenario, xy: np.ndarray) -> np.ndarray:
@@ -46,8 +46,8 @@ def corridor_frame(s: Scenario, xy: np.ndarray) -> np.ndarray:
 
 
 def min_turn_radius(s: Scenario) -> float:
-    bank = s.bank_limit_deg if s.bank_limit_deg is not None else NOMINAL_BANK_DEG   # the fixed wing's, or the clamp
-    return s.uav.speed ** 2 / (GRAVITY * math.tan(math.radians(bank)))
+    bank = s.bank_limit_deg if s.bank_limit_deg is not None else NOMINAL_BANK_DEG  # the fixed wing's, or the clamp
+    return s.uav.speed**2 / (GRAVITY * math.tan(math.radians(bank)))
 
 
 def traversability(s: Scenario, centres: np.ndarray, radii: np.ndarray) -> float:
@@ -63,11 +63,15 @@ def traversability(s: Scenario, centres: np.ndarray, radii: np.ndarray) -> float
     dx, dy = np.cos(angles), np.sin(angles)
     # Distance to the corridor's edge along each ray (the probe points are inside it).
     with np.errstate(divide="ignore"):
-        tx = np.where(dx[None] > 0, (length - px[:, None]) / dx[None], np.where(dx[None] < 0, -px[:, None] / dx[None],
-                                                                               np.inf))
-        ty = np.where(dy[None] > 0, (CORRIDOR_M - py[:, None]) / dy[None],
-                      np.where(dy[None] < 0, (-CORRIDOR_M - py[:, None]) / dy[None], np.inf))
-    free = np.minimum(tx, ty)                                                     # (P, R)
+        tx = np.where(
+            dx[None] > 0, (length - px[:, None]) / dx[None], np.where(dx[None] < 0, -px[:, None] / dx[None], np.inf)
+        )
+        ty = np.where(
+            dy[None] > 0,
+            (CORRIDOR_M - py[:, None]) / dy[None],
+            np.where(dy[None] < 0, (-CORRIDOR_M - py[:, None]) / dy[None], np.inf),
+        )
+    free = np.minimum(tx, ty)  # (P, R)
     inside = np.zeros(len(px), dtype=bool)
     # Only cylinders that reach into the corridor can cut a ray before its edge or hold a probe point (a ray from
     # inside the convex corridor leaves it before it meets a disk that lies wholly outside), so the others are
@@ -77,11 +81,11 @@ def traversability(s: Scenario, centres: np.ndarray, radii: np.ndarray) -> float
     centres, radii = centres[near], radii[near]
     chunk = max(1, TRAVERSABILITY_CHUNK // max(1, len(px) * TRAVERSABILITY_RAYS))
     for j in range(0, len(radii), chunk):
-        cx, cy, r = centres[j:j + chunk, 0], centres[j:j + chunk, 1], radii[j:j + chunk]
-        ox, oy = cx[None, :] - px[:, None], cy[None, :] - py[:, None]               # (P, n)
+        cx, cy, r = centres[j : j + chunk, 0], centres[j : j + chunk, 1], radii[j : j + chunk]
+        ox, oy = cx[None, :] - px[:, None], cy[None, :] - py[:, None]  # (P, n)
         inside |= (np.hypot(ox, oy) < r[None, :]).any(axis=1)
-        proj = ox[:, None, :] * dx[None, :, None] + oy[:, None, :] * dy[None, :, None]   # (P, R, n)
-        miss2 = (ox ** 2 + oy ** 2)[:, None, :] - proj ** 2
+        proj = ox[:, None, :] * dx[None, :, None] + oy[:, None, :] * dy[None, :, None]  # (P, R, n)
+        miss2 = (ox**2 + oy**2)[:, None, :] - proj**2
         hit = (proj > 0) & (miss2 < r[None, None, :] ** 2)
         entry = proj - np.sqrt(np.maximum(r[None, None, :] ** 2 - miss2, 0.0))
         free = np.minimum(free, np.where(hit, entry, np.inf).min(axis=2))
@@ -99,7 +103,7 @@ def survival_time(s: Scenario, at: np.ndarray) -> float:
         p, v = np.asarray(o.position, dtype=float) - at, np.asarray(o.velocity, dtype=float)
         reach = o.radius + s.uav.radius
         # |p + v t| = reach: a t^2 + 2 b t + c = 0
-        a, b, c = v @ v, p @ v, p @ p - reach ** 2
+        a, b, c = v @ v, p @ v, p @ p - reach**2
         if c <= 0.0:
             return 0.0
         disc = b * b - a * c
@@ -114,21 +118,27 @@ def difficulty(s: Scenario) -> Difficulty:
     radii = np.array([o.radius for o in standing], dtype=float)
     in_corridor = (centres[:, 0] >= 0) & (centres[:, 0] <= s.straight_line_m) & (np.abs(centres[:, 1]) <= CORRIDOR_M)
     area = s.straight_line_m * 2 * CORRIDOR_M
-    lam = float(in_corridor.sum()) / area                                           # 1/m^2
+    lam = float(in_corridor.sum()) / area  # 1/m^2
     mean_a = (float(radii[in_corridor].mean()) if in_corridor.any() else 0.0) + s.uav.radius
     free_path = 1.0 / (2.0 * lam * mean_a) if lam > 0 else math.inf
     r_turn = min_turn_radius(s)
     gap = math.nan
     if in_corridor.any() and len(radii) >= 2:
         d = np.hypot(*(centres[in_corridor, None, :] - centres[None, :, :]).transpose(2, 0, 1))
-        d[np.arange(len(d)), np.flatnonzero(in_corridor)] = np.inf                     # not itself
+        d[np.arange(len(d)), np.flatnonzero(in_corridor)] = np.inf  # not itself
         gap = float((d.min(axis=1).mean() - 2.0 * radii[in_corridor].mean()) / (2.0 * s.uav.radius))
     movers = any(o.moving for o in s.obstacles)
     start, goal = np.asarray(s.uav.start, dtype=float), np.asarray(s.goal.position, dtype=float)
     points = start + np.linspace(0.0, 1.0, SURVIVAL_POINTS)[:, None] * (goal - start)
     return Difficulty(
-        density_per_km2=lam * 1e6, mean_radius_m=mean_a, coverage=lam * math.pi * mean_a ** 2,
-        mean_free_path_m=free_path, min_turn_radius_m=r_turn, free_path_ratio=free_path / r_turn,
-        traversability=traversability(s, centres, radii), relative_gap_size=gap,
+        density_per_km2=lam * 1e6,
+        mean_radius_m=mean_a,
+        coverage=lam * math.pi * mean_a**2,
+        mean_free_path_m=free_path,
+        min_turn_radius_m=r_turn,
+        free_path_ratio=free_path / r_turn,
+        traversability=traversability(s, centres, radii),
+        relative_gap_size=gap,
         survivability_s=float(np.mean([survival_time(s, p) for p in points])) if movers else math.nan,
-        survival_at_start_s=survival_time(s, start) if movers else math.nan)
+        survival_at_start_s=survival_time(s, start) if movers else math.nan,
+    )

@@ -17,9 +17,9 @@ from uav_mj.scenario import Scenario
 from uav_mj.task import Policy, UavTask
 
 
-def make_environment(scenario: Scenario, policy: Policy | None = None,
-                     random: int | np.random.RandomState | None = None) -> control.Environment:
+def make_environment(
+    scenario: Scenario, policy: Policy | None = None, random: int | np.random.RandomState | None = None
+) -> control.Environment:
     world = world_module.build(scenario)
     task = UavTask(scenario, world, policy, random)
-    return control.Environment(world.physics(), task, time_limit=scenario.time_limit_s,
-                               n_sub_steps=scenario.substeps)
+    return control.Environment(world.physics(), task, time_limit=scenario.time_limit_s, n_sub_steps=scenario.substeps)

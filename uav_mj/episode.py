@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from dm_control.rl import control
@@ -17,8 +17,7 @@ StepHook = Callable[[LaneView], None]
 _NO_ACTION = np.zeros(0)
 
 
-def run_episode(env: control.Environment, agent: Agent | None = None,
-                on_step: StepHook | None = None) -> EpisodeRecord:
+def run_episode(env: control.Environment, agent: Agent | None = None, on_step: StepHook | None = None) -> EpisodeRecord:
     """Fly one episode to its end: goal, collision, time limit or physics error.
 
     `agent` maps an observation to psi_ddot (rad/s^2) for the open environment; leave it None when the Task wraps a

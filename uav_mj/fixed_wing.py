@@ -26,12 +26,12 @@ dynamics. The inner loop, at every physics step (docs/fixed_wing.md):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
-GRAVITY = 9.80665   # m/s^2 (the model itself has no gravity: no vertical motion)
+GRAVITY = 9.80665  # m/s^2 (the model itself has no gravity: no vertical motion)
 
 
 def turn_rate_limit(max_bank_deg: float, speed: float) -> float:
@@ -53,16 +53,18 @@ def bank_command(turn_command: np.ndarray, speed: np.ndarray) -> np.ndarray:
 class Autopilot:
     """Per-lane constants of the inner loop, (M,) arrays (the lanes of one model: fixed wings only)."""
 
-    speed: np.ndarray           # m/s, airspeed V
-    gain: np.ndarray            # 1/s, attitude_gain(tau, dt)
-    max_roll_rate: np.ndarray   # rad/s, p_max
+    speed: np.ndarray  # m/s, airspeed V
+    gain: np.ndarray  # 1/s, attitude_gain(tau, dt)
+    max_roll_rate: np.ndarray  # rad/s, p_max
 
     @classmethod
     def of(cls, uavs: Sequence, timestep_s: float) -> Autopilot:
         """From the lanes' `Scenario.uav` (fixed wings), for a physics timestep."""
-        return cls(speed=np.array([u.speed for u in uavs], dtype=float),
-                   gain=np.array([attitude_gain(u.roll_time_constant, timestep_s) for u in uavs], dtype=float),
-                   max_roll_rate=np.radians([u.roll_rate_limit_deg_s for u in uavs]).astype(float))
+        return cls(
+            speed=np.array([u.speed for u in uavs], dtype=float),
+            gain=np.array([attitude_gain(u.roll_time_constant, timestep_s) for u in uavs], dtype=float),
+            max_roll_rate=np.radians([u.roll_rate_limit_deg_s for u in uavs]).astype(float),
+        )
 
     def take(self, rows) -> Autopilot:
         return Autopilot(self.speed[rows], self.gain[rows], self.max_roll_rate[rows])

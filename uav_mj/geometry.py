@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 
-
-_max = np.maximum.reduce   # ndarray.max without its Python wrapper (wrap_angle runs several times a step)
+_max = np.maximum.reduce  # ndarray.max without its Python wrapper (wrap_angle runs several times a step)
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
@@ -32,7 +31,7 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
         # Already wrapped (the usual case: bearings from arctan2, small offsets): the reduction below would give
         # a + 0.0 exactly, so skip it.
         return a + 0.0
-    w = a - math.tau * np.rint(a / math.tau)   # np.rint: np.round's zero-decimals kernel, without its dispatch
+    w = a - math.tau * np.rint(a / math.tau)  # np.rint: np.round's zero-decimals kernel, without its dispatch
     return np.where(w >= np.pi, -np.pi, w)
 
 
@@ -40,14 +39,15 @@ def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.nd
     """Distance from each centre (..., N, 2) to the segment a-b (..., 2): exact for the straight chord flown in one
     step. Leading dims are a batch of episodes (uav_mj.batch); the arithmetic is elementwise (no BLAS dot), so an
     episode's distances are bit-identical whether computed alone or in a batch."""
-    ab = b - a                                                   # (..., 2)
-    abx, aby = ab[..., None, 0], ab[..., None, 1]                # (..., 1)
+    ab = b - a  # (..., 2)
+    abx, aby = ab[..., None, 0], ab[..., None, 1]  # (..., 1)
     denom = abx * abx + aby * aby
     ax, ay = a[..., None, 0], a[..., None, 1]
-    cx, cy = centres[..., 0], centres[..., 1]                   # (..., N)
+    cx, cy = centres[..., 0], centres[..., 1]  # (..., N)
     # ndarray.clip: np.clip's kernel without its Python dispatch (this runs every control step near an obstacle).
-    t = np.where(denom > 0.0, (((cx - ax) * abx + (cy - ay) * aby) / np.where(denom > 0.0, denom, 1.0)).clip(0.0, 1.0),
-                 0.0)
+    t = np.where(
+        denom > 0.0, (((cx - ax) * abx + (cy - ay) * aby) / np.where(denom > 0.0, denom, 1.0)).clip(0.0, 1.0), 0.0
+    )
     return np.hypot(cx - (ax + t * abx), cy - (ay + t * aby))
 
 

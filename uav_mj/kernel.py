@@ -20,22 +20,24 @@ physics by one control period.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from time import perf_counter
-from typing import Any, Callable, Sequence, Union
+from typing import Any
 
 import numpy as np
 
-from uav_mj.sensing.estimators import Estimators
+from uav_mj.disturbances.wind import WindField
 from uav_mj.fixed_wing import bank_command
 from uav_mj.geometry import positions_at, relative_segment_distance, wrap_angle
 from uav_mj.observation import Observation, SteeringTerms
 from uav_mj.outputs.record import EpisodeRecord, RecordBuffer
 from uav_mj.scenario import Scenario, SensorSpec, Wind
-from uav_mj.sensing.sensor_errors import SensorErrors, active as sensor_errors_active
 from uav_mj.sensing.camera import Camera, SensorReading
+from uav_mj.sensing.estimators import Estimators
+from uav_mj.sensing.sensor_errors import SensorErrors
+from uav_mj.sensing.sensor_errors import active as sensor_errors_active
 from uav_mj.truth import Truth
-from uav_mj.disturbances.wind import WindField
 from uav_mj.world import StateLayout, turn_rate_limit
 
 REACHED_GOAL, COLLISION, TIMEOUT, PHYSICS_ERROR = "reached_goal", "collision", "timeout", "physics_error"
@@ -54,30 +56,30 @@ Policy = Callable[[Observation], SteeringTerms]
 # `terms(params, obs) -> SteeringTerms` (controllers.registry.Law) and its parameters. A privileged policy (a
 # callable with `privileged = True`, or a law with `privileged = True`) also takes the lanes' Truth:
 # `policy(obs, truth)`, `law.terms(params, obs, truth)`.
-PolicySpec = Union[Policy, tuple[Any, Any]]
+PolicySpec = Policy | tuple[Any, Any]
 
 
 @dataclass
 class Lanes:
     """Per-lane constants, (M, ...) arrays, re-sliced to the running lanes when one ends."""
 
-    obstacle_xy: np.ndarray    # (M, S, 2) m, centres at t = 0
-    velocity: np.ndarray       # (M, S, 2) m/s, constant (0 for standing obstacles and padding)
-    radius: np.ndarray         # (M, S) m, true (0 in padding)
-    assumed: np.ndarray        # (M, S) m, size priors given to laws, with the size-prior error (0 in padding)
-    collision: np.ndarray      # (M, S) m, obstacle radius + UAV radius (-1 in padding)
-    safety: np.ndarray         # (M, S) m, obstacle radius + safety radius (-1 in padding)
-    near_margin: np.ndarray    # (M,) m
-    goal: np.ndarray           # (M, 2) m
-    goal_radius: np.ndarray    # (M,) m
-    uav_radius: np.ndarray     # (M,) m
-    limit: np.ndarray          # (M,) rad/s^2, actuator limit
-    airspeed: np.ndarray       # (M,) m/s
-    step_m: np.ndarray         # (M,) m, airspeed x control period: the reward's unit of progress
-    start: np.ndarray          # (M, 2) m
-    heading: np.ndarray        # (M,) rad, initial
-    seed: np.ndarray           # (M,) episode seeds
-    turn_limit: np.ndarray     # (M,) rad/s, coordinated-turn limit (inf without a bank limit): for privileged laws
+    obstacle_xy: np.ndarray  # (M, S, 2) m, centres at t = 0
+    velocity: np.ndarray  # (M, S, 2) m/s, constant (0 for standing obstacles and padding)
+    radius: np.ndarray  # (M, S) m, true (0 in padding)
+    assumed: np.ndarray  # (M, S) m, size priors given to laws, with the size-prior error (0 in padding)
+    collision: np.ndarray  # (M, S) m, obstacle radius + UAV radius (-1 in padding)
+    safety: np.ndarray  # (M, S) m, obstacle radius + safety radius (-1 in padding)
+    near_margin: np.ndarray  # (M,) m
+    goal: np.ndarray  # (M, 2) m
+    goal_radius: np.ndarray  # (M,) m
+    uav_radius: np.ndarray  # (M,) m
+    limit: np.ndarray  # (M,) rad/s^2, actuator limit
+    airspeed: np.ndarray  # (M,) m/s
+    step_m: np.ndarray  # (M,) m, airspeed x control period: the reward's unit of progress
+    start: np.ndarray  # (M, 2) m
+    heading: np.ndarray  # (M,) rad, initial
+    seed: np.ndarray  # (M,) episode seeds
+    turn_limit: np.ndarray  # (M,) rad/s, coordinated-turn limit (inf without a bank limit): for privileged laws
 
     def take(self, rows: np.ndarray) -> Lanes:
         return Lanes(**{k: v[rows] for k, v in vars(self).items()})
@@ -101,18 +103,25 @@ def lanes(scenarios: Sequence[Scenario], slots: int, control_period_s: float) ->
             collision[i, :n] = radius[i, :n] + s.uav.radius
             safety[i, :n] = radius[i, :n] + s.uav.safety_radius
     speed = np.hypot(velocity[..., 0], velocity[..., 1]).max(axis=1, initial=0.0)
-    return Lanes(obstacle_xy=xy, velocity=velocity, radius=radius, assumed=assumed, collision=collision,
-                 safety=safety, near_margin=NEAR_MARGIN_M + speed * control_period_s,
-                 goal=np.array([s.goal.position for s in scenarios], dtype=float).reshape(m, 2),
-                 goal_radius=np.array([s.goal.radius for s in scenarios], dtype=float),
-                 uav_radius=np.array([s.uav.radius for s in scenarios], dtype=float),
-                 limit=np.array([s.actuator.max_yaw_accel for s in scenarios], dtype=float),
-                 airspeed=np.array([s.uav.speed for s in scenarios], dtype=float),
-                 step_m=np.array([s.uav.speed * control_period_s for s in scenarios], dtype=float),
-                 start=np.array([s.uav.start for s in scenarios], dtype=float).reshape(m, 2),
-                 heading=np.deg2rad([s.uav.heading_deg for s in scenarios]).astype(float).reshape(m),
-                 seed=np.array([s.seed for s in scenarios], dtype=np.int64),
-                 turn_limit=np.array([turn_rate_limit(s) for s in scenarios], dtype=float).reshape(m))
+    return Lanes(
+        obstacle_xy=xy,
+        velocity=velocity,
+        radius=radius,
+        assumed=assumed,
+        collision=collision,
+        safety=safety,
+        near_margin=NEAR_MARGIN_M + speed * control_period_s,
+        goal=np.array([s.goal.position for s in scenarios], dtype=float).reshape(m, 2),
+        goal_radius=np.array([s.goal.radius for s in scenarios], dtype=float),
+        uav_radius=np.array([s.uav.radius for s in scenarios], dtype=float),
+        limit=np.array([s.actuator.max_yaw_accel for s in scenarios], dtype=float),
+        airspeed=np.array([s.uav.speed for s in scenarios], dtype=float),
+        step_m=np.array([s.uav.speed * control_period_s for s in scenarios], dtype=float),
+        start=np.array([s.uav.start for s in scenarios], dtype=float).reshape(m, 2),
+        heading=np.deg2rad([s.uav.heading_deg for s in scenarios]).astype(float).reshape(m),
+        seed=np.array([s.seed for s in scenarios], dtype=np.int64),
+        turn_limit=np.array([turn_rate_limit(s) for s in scenarios], dtype=float).reshape(m),
+    )
 
 
 class Steering:
@@ -175,8 +184,7 @@ class Steering:
 
 
 def is_single_policy(policies: Any) -> bool:
-    return callable(policies) or (isinstance(policies, tuple) and len(policies) == 2
-                                  and hasattr(policies[0], "terms"))
+    return callable(policies) or (isinstance(policies, tuple) and len(policies) == 2 and hasattr(policies[0], "terms"))
 
 
 def _policy(spec: PolicySpec) -> tuple[Any, Policy, bool]:
@@ -188,7 +196,7 @@ def _policy(spec: PolicySpec) -> tuple[Any, Policy, bool]:
         try:
             hash(params)
             key = ("law", law.terms, params)
-        except TypeError:                       # unhashable parameters: this pair alone
+        except TypeError:  # unhashable parameters: this pair alone
             key = ("law", law.terms, id(params))
         if getattr(law, "privileged", False):
             return key, lambda obs, truth, _terms=law.terms, _params=params: _terms(_params, obs, truth), True
@@ -206,8 +214,14 @@ class Kernel:
     the physics), `finish_step`, `sense`, `judge`. `select` drops lanes whose episode ended; `extend` adds lanes of
     new episodes, which then fly on from the kernel's current step with their own step counts."""
 
-    def __init__(self, scenarios: Sequence[Scenario], slots: int, control_period_s: float, layout: StateLayout,
-                 worlds: Sequence[Any] | None = None) -> None:
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        slots: int,
+        control_period_s: float,
+        layout: StateLayout,
+        worlds: Sequence[Any] | None = None,
+    ) -> None:
         """`worlds[i]`: lane i's World with its obstacles, needed for a rendered camera only."""
         self.scenarios = list(scenarios)
         self.slots = slots
@@ -217,17 +231,23 @@ class Kernel:
         self.camera = Camera(self.scenarios, slots, control_period_s, worlds)
         specs = [s.sensor for s in self.scenarios]
         # Components exist only when some lane configures them, so an undisturbed batch runs none of their code.
-        self.ids = np.arange(len(self.scenarios))   # each running lane's episode (see `start`)
+        self.ids = np.arange(len(self.scenarios))  # each running lane's episode (see `start`)
         self._errors = self._sensor_errors(specs) if any(sensor_errors_active(c) for c in specs) else None
-        self._wind = self._wind_field([s.wind for s in self.scenarios]) if any(s.wind.active for s in
-                                                                              self.scenarios) else None
+        self._wind = (
+            self._wind_field([s.wind for s in self.scenarios]) if any(s.wind.active for s in self.scenarios) else None
+        )
         self._estimators = Estimators(specs, slots, self.camera.period_s)
         self.moving = bool(self.lanes.velocity.any())
 
     def _sensor_errors(self, specs: Sequence[Any]) -> SensorErrors:
         """Sensor errors for the running lanes (one spec each)."""
-        return SensorErrors(specs, [len(self.scenarios[i].obstacles) for i in self.ids], self.slots, self.period,
-                            self.lanes.seed.tolist())
+        return SensorErrors(
+            specs,
+            [len(self.scenarios[i].obstacles) for i in self.ids],
+            self.slots,
+            self.period,
+            self.lanes.seed.tolist(),
+        )
 
     def _wind_field(self, winds: Sequence[Any]) -> WindField:
         return WindField(winds, self.lanes.airspeed.tolist(), self.period, self.lanes.seed.tolist())
@@ -237,8 +257,7 @@ class Kernel:
         """Give the lanes new episode seeds before `start`: every random source of lane i then draws from
         seeds[i] (randomness.stream), and the records carry the scenarios with these seeds. What a front that draws
         a new realisation per reset calls (uav_mj.task, uav_mj.rl.vector_env)."""
-        self.scenarios = [s if s.seed == seed else replace(s, seed=int(seed))
-                          for s, seed in zip(self.scenarios, seeds)]
+        self.scenarios = [s if s.seed == seed else replace(s, seed=int(seed)) for s, seed in zip(self.scenarios, seeds)]
         self.lanes.seed = np.array([s.seed for s in self.scenarios], dtype=np.int64)
 
     def start(self, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray) -> None:
@@ -251,13 +270,13 @@ class Kernel:
         cos, sin = np.cos(c.heading), np.sin(c.heading)
         qvel[:, vx], qvel[:, vy], qvel[:, vyaw] = c.airspeed * cos, c.airspeed * sin, 0.0
         ctrl[:, L.airspeed], ctrl[:, L.sideslip], ctrl[:, L.yaw] = c.airspeed, 0.0, 0.0
-        self.k = np.zeros(m, dtype=int)   # each lane's control steps since its episode started
-        self.step = 0                     # the kernel's control steps (the record's rows)
-        self.ids = np.arange(m)           # each running lane's episode, numbered in the order they started
+        self.k = np.zeros(m, dtype=int)  # each lane's control steps since its episode started
+        self.step = 0  # the kernel's control steps (the record's rows)
+        self.ids = np.arange(m)  # each running lane's episode, numbered in the order they started
         self.record = RecordBuffer(self.scenarios, self.slots)
         self.outcome: list[str | None] = [None] * m
         self.position = self.centres = self.observation = self.velocity = None
-        self.wind_velocity = (np.zeros(m), np.zeros(m))   # m/s, (east, north) over the next step
+        self.wind_velocity = (np.zeros(m), np.zeros(m))  # m/s, (east, north) over the next step
         if self._wind is not None:
             self._wind.reset(c.seed.tolist())
             self._apply_wind(ctrl, cos, sin, c.start)
@@ -268,12 +287,11 @@ class Kernel:
         self._estimators.reset()
         self.camera.reset()
 
-    def sense(self, qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray,
-              act: np.ndarray | None = None) -> Observation:
+    def sense(self, qpos: np.ndarray, qvel: np.ndarray, time: np.ndarray, act: np.ndarray | None = None) -> Observation:
         """Read the camera, apply the sensor errors, estimate theta_dot, observe; the state row of step k. `act`
         (M, na): the actuators' activations, needed by the fixed wing (its turn-rate command)."""
         L, c = self.layout, self.lanes
-        self._previous = (self.position, self.centres, self.observation)   # what `judge` compares with
+        self._previous = (self.position, self.centres, self.observation)  # what `judge` compares with
         q, v = qpos[:, L.qpos_adr], qvel[:, L.dof_adr]
         self.position, velocity, yaw = q[:, :2], v[:, :2], q[:, 2]
         self.velocity = velocity
@@ -284,31 +302,51 @@ class Kernel:
                 raise ValueError("a fixed wing's sense needs the activations (act): its turn-rate command")
             roll = L.bank(qpos)
             self._vehicle = (roll, L.roll_rate_of(qvel), L.turn_rate_command(act))
-        reading, frame = self.camera.read(qpos, self.position, velocity, yaw, self.centres, c.radius,
-                                          c.velocity if self.moving else None, roll)
-        if self._errors is not None:   # every control step, on the camera's (possibly held) frame
+        reading, frame = self.camera.read(
+            qpos, self.position, velocity, yaw, self.centres, c.radius, c.velocity if self.moving else None, roll
+        )
+        if self._errors is not None:  # every control step, on the camera's (possibly held) frame
             reading = self._errors.apply(reading)
         self.reading, self.sensed = reading, frame
-        self.width_rate = self._estimators.update(None if self.camera.every_step else frame, reading.width,
-                                                  reading.visible)
+        self.width_rate = self._estimators.update(
+            None if self.camera.every_step else frame, reading.width, reading.visible
+        )
         to_goal = c.goal - self.position
         self.observation = Observation(
-            heading=wrap_angle(yaw), turn_rate=v[:, 2], goal_bearing=np.arctan2(to_goal[:, 1], to_goal[:, 0]),
-            goal_distance=np.hypot(to_goal[:, 0], to_goal[:, 1]), uav_radius=c.uav_radius,
-            obstacle_visible=reading.visible.astype(float), obstacle_bearing=reading.bearing,
-            obstacle_width=reading.width, obstacle_width_rate=self.width_rate, obstacle_assumed_radius=c.assumed.copy())
+            heading=wrap_angle(yaw),
+            turn_rate=v[:, 2],
+            goal_bearing=np.arctan2(to_goal[:, 1], to_goal[:, 0]),
+            goal_distance=np.hypot(to_goal[:, 0], to_goal[:, 1]),
+            uav_radius=c.uav_radius,
+            obstacle_visible=reading.visible.astype(float),
+            obstacle_bearing=reading.bearing,
+            obstacle_width=reading.width,
+            obstacle_width_rate=self.width_rate,
+            obstacle_assumed_radius=c.assumed.copy(),
+        )
         self._write_state(time)
         return self.observation
 
     def truth(self) -> Truth:
         """Every running lane's true geometry now, for privileged laws (built on demand from the sensed state)."""
         rel = self.centres - self.position[:, None, :]
-        return Truth(distance=np.hypot(rel[..., 0], rel[..., 1]), relative=rel, radius=self.lanes.radius,
-                     obstacle_velocity=self.lanes.velocity, velocity=self.velocity,
-                     turn_rate_limit=self.lanes.turn_limit)
+        return Truth(
+            distance=np.hypot(rel[..., 0], rel[..., 1]),
+            relative=rel,
+            radius=self.lanes.radius,
+            obstacle_velocity=self.lanes.velocity,
+            velocity=self.velocity,
+            turn_rate_limit=self.lanes.turn_limit,
+        )
 
-    def command(self, commanded: np.ndarray, terms: SteeringTerms | None, qvel: np.ndarray,
-                ctrl: np.ndarray, law_seconds: np.ndarray | float | None = None) -> None:
+    def command(
+        self,
+        commanded: np.ndarray,
+        terms: SteeringTerms | None,
+        qvel: np.ndarray,
+        ctrl: np.ndarray,
+        law_seconds: np.ndarray | float | None = None,
+    ) -> None:
         """The actuator chain's inputs for the next control period: psi_ddot clipped to the actuator's limit (NaN
         passes: MuJoCo flags it and the episode ends in physics_error), the servo targets with the wind (lag,
         delay and the bank limit act in the model). The command row of step k. `law_seconds`: the wall time of
@@ -317,7 +355,7 @@ class Kernel:
         if law_seconds is not None:
             self.record.add_law_seconds(self.ids, law_seconds)
         limit = self.lanes.limit
-        applied = np.minimum(np.maximum(commanded, -limit), limit)   # np.clip's operations, without its dispatch
+        applied = np.minimum(np.maximum(commanded, -limit), limit)  # np.clip's operations, without its dispatch
         ctrl[:, L.yaw] = applied
         if self._wind is not None:
             heading = self.observation.heading
@@ -330,7 +368,7 @@ class Kernel:
         if terms is not None:
             blk["damping_term"][r, cols], blk["goal_term"][r, cols] = terms.damping, terms.goal
             blk["obstacle_terms"][r, self.record.flat] = self.record.obstacle_values(terms.obstacles)
-        if len(self.record.sparse_lanes):   # big worlds: their state row waited for these terms
+        if len(self.record.sparse_lanes):  # big worlds: their state row waited for these terms
             self.record.sparse_terms(None if terms is None else terms.obstacles)
 
     def _apply_wind(self, ctrl: np.ndarray, cos: np.ndarray, sin: np.ndarray, position: np.ndarray) -> None:
@@ -355,7 +393,7 @@ class Kernel:
     @staticmethod
     def non_finite(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """(M,) lanes whose state diverged to NaN or Inf (a backstop: MuJoCo's warnings usually fire first)."""
-        return ~np.isfinite(qpos.sum(axis=1) + qvel.sum(axis=1))   # a NaN or Inf anywhere makes the sum so
+        return ~np.isfinite(qpos.sum(axis=1) + qvel.sum(axis=1))  # a NaN or Inf anywhere makes the sum so
 
     def judge(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(collided, reached, reward) per lane for the step just sensed.
@@ -367,7 +405,11 @@ class Kernel:
         """
         c = self.lanes
         previous, previous_centres, previous_obs = self._previous
-        position, goal_distance, true_distance = self.position, self.observation.goal_distance, self.reading.true_distance
+        position, goal_distance, true_distance = (
+            self.position,
+            self.observation.goal_distance,
+            self.reading.true_distance,
+        )
         reward = (previous_obs.goal_distance - goal_distance) / c.step_m
         chord = position - previous
         reach = np.hypot(chord[:, 0], chord[:, 1]) + c.near_margin
@@ -381,8 +423,9 @@ class Kernel:
         if near.any():
             near = np.flatnonzero(near)
             # The motion relative to each obstacle (its centre at the step's two ends).
-            distance = relative_segment_distance(previous[near, None, :] - previous_centres[near],
-                                                 position[near, None, :] - self.centres[near])
+            distance = relative_segment_distance(
+                previous[near, None, :] - previous_centres[near], position[near, None, :] - self.centres[near]
+            )
             reward[near] -= SAFETY_PENALTY * (distance < c.safety[near]).any(axis=1)
             collided[near] = (distance <= c.collision[near]).any(axis=1)
             reward[collided] -= COLLISION_PENALTY
@@ -390,8 +433,9 @@ class Kernel:
         if near.any():
             near = np.flatnonzero(near)
             goal = c.goal[near]
-            reached[near] = (relative_segment_distance(previous[near] - goal, position[near] - goal)
-                             <= c.goal_radius[near])
+            reached[near] = (
+                relative_segment_distance(previous[near] - goal, position[near] - goal) <= c.goal_radius[near]
+            )
             reward[reached] += GOAL_BONUS
         for j in np.flatnonzero(collided | reached):
             self.outcome[self.ids[j]] = COLLISION if collided[j] else REACHED_GOAL
@@ -424,8 +468,10 @@ class Kernel:
         self._estimators.extend(other._estimators)
         # A component that one side lacks is made neutral for that side's lanes (no error, no wind).
         # (Neutral for the running lanes only: episodes that ended have no lane.)
-        for name, neutral in (("_errors", lambda k: k._sensor_errors([SensorSpec()] * len(k.ids))),
-                              ("_wind", lambda k: k._wind_field([Wind()] * len(k.ids)))):
+        for name, neutral in (
+            ("_errors", lambda k: k._sensor_errors([SensorSpec()] * len(k.ids))),
+            ("_wind", lambda k: k._wind_field([Wind()] * len(k.ids))),
+        ):
             mine, theirs = getattr(self, name), getattr(other, name)
             if mine is None and theirs is None:
                 continue
@@ -459,7 +505,7 @@ class Kernel:
         episodes without end keeps only what the running ones need)."""
         self.record.forget(episodes)
         for e in episodes:
-            self.scenarios[e] = None   # type: ignore[call-overload]
+            self.scenarios[e] = None  # type: ignore[call-overload]
 
     def close(self) -> None:
         self.camera.close()
@@ -474,22 +520,36 @@ class Kernel:
         blk["heading"][r, cols] = self.observation.heading
         blk["turn_rate"][r, cols] = self.observation.turn_rate
         blk["sensed"][r, cols] = self.sensed
-        if self.layout.fixed_wing:   # the unicycle has no bank: its rows stay NaN
+        if self.layout.fixed_wing:  # the unicycle has no bank: its rows stay NaN
             roll, roll_rate, turn_command = self._vehicle
             blk["bank"][r, cols], blk["roll_rate"][r, cols] = roll, roll_rate
             blk["turn_rate_command"][r, cols] = turn_command
             blk["bank_command"][r, cols] = bank_command(turn_command, self.lanes.airspeed)
-        for field, per_obstacle in (("visible", reading.visible), ("bearing", reading.bearing),
-                                    ("width", reading.width), ("width_rate", self.width_rate),
-                                    ("true_distance", reading.true_distance), ("true_bearing", reading.true_bearing),
-                                    ("true_width", reading.true_width), ("true_width_rate", reading.true_width_rate)):
+        for field, per_obstacle in (
+            ("visible", reading.visible),
+            ("bearing", reading.bearing),
+            ("width", reading.width),
+            ("width_rate", self.width_rate),
+            ("true_distance", reading.true_distance),
+            ("true_bearing", reading.true_bearing),
+            ("true_width", reading.true_width),
+            ("true_width_rate", reading.true_width_rate),
+        ):
             blk[field][r, flat] = values(per_obstacle)
-        if len(record.sparse_lanes):   # big worlds: only the obstacles that matter (uav_mj.outputs.record)
-            record.sparse_state(self.k, {
-                "visible": reading.visible, "bearing": reading.bearing, "width": reading.width,
-                "width_rate": self.width_rate, "true_distance": reading.true_distance,
-                "true_bearing": reading.true_bearing, "true_width": reading.true_width,
-                "true_width_rate": reading.true_width_rate})
-        self.record.rows[self.ids] = self.k + 1   # row k of each episode is its k-th state
+        if len(record.sparse_lanes):  # big worlds: only the obstacles that matter (uav_mj.outputs.record)
+            record.sparse_state(
+                self.k,
+                {
+                    "visible": reading.visible,
+                    "bearing": reading.bearing,
+                    "width": reading.width,
+                    "width_rate": self.width_rate,
+                    "true_distance": reading.true_distance,
+                    "true_bearing": reading.true_bearing,
+                    "true_width": reading.true_width,
+                    "true_width_rate": reading.true_width_rate,
+                },
+            )
+        self.record.rows[self.ids] = self.k + 1  # row k of each episode is its k-th state
         for i, panorama in self.camera.panoramas.items():
             self.record.add_panorama(int(self.ids[i]), float(time[i]), panorama)

@@ -12,8 +12,8 @@ dm_control reads them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Sequence
 
 import mujoco
 import mujoco.batch
@@ -43,8 +43,9 @@ class Lockstep:
         self.period = first.sim.control_period_s
         self.slots = slots
         # The dynamics model: the first scenario without its (visual-only) obstacles.
-        self.world = w = world_module.build(replace(first, obstacles=(), sensor=replace(first.sensor, slots=None,
-                                                                                        mode="geometric")))
+        self.world = w = world_module.build(
+            replace(first, obstacles=(), sensor=replace(first.sensor, slots=None, mode="geometric"))
+        )
         self.nsim = nsim
         self.batch = b = mujoco.batch.Batch(w.model, nsim=nsim, nthread=nthread)
         # Per-simulation model fields, set for each episode a simulation flies.
@@ -55,7 +56,7 @@ class Lockstep:
         # change in one physics step.
         self.step_limit, self.turn_limit, self.max_change = np.zeros(nsim), np.zeros(nsim), np.zeros(nsim)
         self.qpos, self.qvel, self.ctrl, self.time = (b.bind(f) for f in ("qpos", "qvel", "ctrl", "time"))
-        self.warning = b.warning[..., 1]                  # (nsim, mjNWARNING) counters (mjWarningStat.number)
+        self.warning = b.warning[..., 1]  # (nsim, mjNWARNING) counters (mjWarningStat.number)
         self.yaw = w.dof_adr[2]
         # The fixed wing (its model is a group of its own): the activations hold the turn-rate command, the inner
         # loop's constants and the command's saturation (actrange, the bank limit's rate) are per simulation.
@@ -71,8 +72,10 @@ class Lockstep:
         first. `seeds`: the episodes' seeds when they are not their scenarios' (Kernel.reseed)."""
         for s in scenarios:
             if group_key(s) != self.key:
-                raise ValueError(f"scenario {s.name!r} cannot join this batch: its timestep, actuator lag or delay, "
-                                 f"or control period differ (world.dynamics_key {group_key(s)} != {self.key})")
+                raise ValueError(
+                    f"scenario {s.name!r} cannot join this batch: its timestep, actuator lag or delay, "
+                    f"or control period differ (world.dynamics_key {group_key(s)} != {self.key})"
+                )
         b, w = self.batch, self.world
         b.reset(ids=sims)
         limit = np.array([s.actuator.max_yaw_accel for s in scenarios], dtype=float)
@@ -123,8 +126,7 @@ class Lockstep:
             return exc
         return None
 
-    def _step_fixed_wing(self, ids: np.ndarray | None,
-                         cols: slice | np.ndarray) -> mujoco.batch.SimulationError | None:
+    def _step_fixed_wing(self, ids: np.ndarray | None, cols: slice | np.ndarray) -> mujoco.batch.SimulationError | None:
         """The fixed wing: its inner loop sets the servo targets before every physics step (world.autopilot_step,
         the sequence of world.UavPhysics)."""
         b, qpos, act, ctrl = self.batch, self.qpos, self.act, self.ctrl
@@ -139,8 +141,9 @@ class Lockstep:
             return exc
         return None
 
-    def failures(self, sims: np.ndarray, cols: slice | np.ndarray,
-                 errors: mujoco.batch.SimulationError | None) -> tuple[np.ndarray | None, np.ndarray, list]:
+    def failures(
+        self, sims: np.ndarray, cols: slice | np.ndarray, errors: mujoco.batch.SimulationError | None
+    ) -> tuple[np.ndarray | None, np.ndarray, list]:
         """Which lanes the last step broke (None: none), which of them by a non-finite state, and each lane's
         message (dm_control's, or the Task's for a non-finite state).
 

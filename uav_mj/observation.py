@@ -67,16 +67,17 @@ class Observation(NamedTuple):
 def observation_spec(slots: int) -> OrderedDict[str, specs.Array]:
     return OrderedDict(
         (name, specs.Array(shape=(slots,) if per_slot else (), dtype=np.float64, name=name))
-        for name, (per_slot, _, _) in OBSERVATION_FIELDS.items())
+        for name, (per_slot, _, _) in OBSERVATION_FIELDS.items()
+    )
 
 
 @dataclass(frozen=True)
 class SteeringTerms:
     """The additive parts of a potential-field command psi_ddot (rad/s^2), kept apart for recording."""
 
-    damping: np.ndarray     # -b psi_dot
-    goal: np.ndarray        # goal attraction
-    obstacles: np.ndarray   # (..., slots) repulsion per obstacle slot (0 for invisible slots)
+    damping: np.ndarray  # -b psi_dot
+    goal: np.ndarray  # goal attraction
+    obstacles: np.ndarray  # (..., slots) repulsion per obstacle slot (0 for invisible slots)
 
     @property
     def total(self) -> np.ndarray:

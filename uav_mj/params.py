@@ -19,9 +19,10 @@ import dataclasses
 import math
 import re
 import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from uav_mj.errors import InputError, ValidationError, unknown_choice, unknown_key
 
@@ -30,14 +31,20 @@ SCALAR_KINDS = ("float", "int", "bool", "str", "vec2", "mat2")
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
-def param(default: Any, unit: str = "", doc: str = "", *, kind: str | type | None = None,
-          choices: tuple[str, ...] = (), many: bool = False) -> Any:
+def param(
+    default: Any,
+    unit: str = "",
+    doc: str = "",
+    *,
+    kind: str | type | None = None,
+    choices: tuple[str, ...] = (),
+    many: bool = False,
+) -> Any:
     """A dataclass field with its unit, meaning, kind and choices. The kind follows from the default when it is
     a bool, int, float, str or a pair of numbers; give it when the default is None or a table."""
     if kind is None:
         kind = _kind_of(default)
-    return field(default=default, metadata={"unit": unit, "doc": doc, "kind": kind, "choices": choices,
-                                            "many": many})
+    return field(default=default, metadata={"unit": unit, "doc": doc, "kind": kind, "choices": choices, "many": many})
 
 
 def _kind_of(default: Any) -> str:
@@ -61,6 +68,7 @@ def within(where: str, exc: ValidationError) -> ValidationError:
 
 # ------------------------------------------------------------------------------------------------ parsing
 
+
 def from_mapping(cls: type, data: object, where: str = "") -> Any:
     """`cls` built from a plain mapping: every key must be a field, every value of the field's kind; the type's
     own rules (its `__post_init__`) then run, and any error they raise gets `where` in front of its path."""
@@ -80,7 +88,7 @@ def from_mapping(cls: type, data: object, where: str = "") -> Any:
 def convert(where: str, f: dataclasses.Field, value: object) -> Any:
     """One value checked against its field's kind and choices (ranges are the owning type's business)."""
     kind, unit = f.metadata["kind"], f.metadata["unit"]
-    if value is None and f.default is None:   # an optional field left at its default (from text: none)
+    if value is None and f.default is None:  # an optional field left at its default (from text: none)
         return None
     if isinstance(kind, type):
         if not f.metadata["many"]:
@@ -120,8 +128,9 @@ def from_assignments(cls: type, assignments: Iterable[str], where: str, owner: s
         if not sep or not name:
             raise InputError(f"--{where} {item!r} is malformed: expected NAME=VALUE, e.g. k_e=200")
         if name not in known:
-            raise ValidationError(join(where, name), item, f"unknown parameter of {owner or cls.__qualname__}; valid: "
-                                  + ", ".join(known))
+            raise ValidationError(
+                join(where, name), item, f"unknown parameter of {owner or cls.__qualname__}; valid: " + ", ".join(known)
+            )
         data[name] = _from_text(join(where, name), known[name], text)
     return from_mapping(cls, data, where)
 
@@ -141,8 +150,9 @@ def _from_text(where: str, f: dataclasses.Field, text: str) -> Any:
         try:
             value = float(text) if kind == "float" else int(text)
         except ValueError:
-            raise ValidationError(where, text, "must be a number" if kind == "float" else "must be an integer") \
-                from None
+            raise ValidationError(
+                where, text, "must be a number" if kind == "float" else "must be an integer"
+            ) from None
         if not math.isfinite(value):
             raise ValidationError(where, text, "must be finite")
         return value
@@ -157,6 +167,7 @@ def to_text(value: Any) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ describing
+
 
 def as_dict(obj: Any) -> dict[str, Any]:
     """Every field's value, nested tables as dicts (JSON- and TOML-shaped)."""
@@ -174,17 +185,24 @@ class Described:
 
 def describe(cls: type) -> list[Described]:
     """The declared fields of `cls` (scalar ones), in declaration order, for listings and docs tables."""
-    return [Described(f.name, f.default, f.metadata["unit"], f.metadata["doc"], f.metadata["choices"])
-            for f in fields(cls) if not isinstance(f.metadata.get("kind"), type)]
+    return [
+        Described(f.name, f.default, f.metadata["unit"], f.metadata["doc"], f.metadata["choices"])
+        for f in fields(cls)
+        if not isinstance(f.metadata.get("kind"), type)
+    ]
 
 
 def listing(cls: type, indent: str = "      ") -> list[str]:
     """`name = default [unit] meaning` lines for `--list`."""
-    return [f"{indent}{d.name} = {d.default}{f' [{d.unit}]' if d.unit else ''} {d.doc}".rstrip()
-            + (f" (one of {', '.join(d.choices)})" if d.choices else "") for d in describe(cls)]
+    return [
+        f"{indent}{d.name} = {d.default}{f' [{d.unit}]' if d.unit else ''} {d.doc}".rstrip()
+        + (f" (one of {', '.join(d.choices)})" if d.choices else "")
+        for d in describe(cls)
+    ]
 
 
 # ------------------------------------------------------------------------------------------------ files
+
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """A TOML file's table; `what` ("scenario file", ...) names it in every error. A UTF-8 byte-order mark (what
@@ -209,6 +227,7 @@ def name_from_file(path: Path, fallback: str) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ range checks
+
 
 def number(where: str, value: object, unit: str = "") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -14,9 +14,21 @@ from pathlib import Path
 from typing import Any
 
 from uav_mj.errors import ValidationError, unknown_choice, unknown_key
+from uav_mj.params import (
+    from_mapping,
+    integer,
+    mat2,
+    name,
+    name_from_file,
+    nonnegative,
+    number,
+    param,
+    positive,
+    read_toml,
+    vec2,
+    whole_multiple,
+)
 from uav_mj.sensing.estimators import ESTIMATORS
-from uav_mj.params import (NAME_PATTERN, from_mapping, integer, mat2, name, name_from_file, nonnegative, number,
-                           param, positive, read_toml, vec2, whole_multiple)
 
 Vec2 = tuple[float, float]
 
@@ -39,15 +51,26 @@ class Uav:
     safety_radius: float = param(15.0, "m", "safety zone: violated when clearance to an obstacle surface < this")
     # The vehicle (issue 15, docs/fixed_wing.md): the paper's unicycle (psi_ddot drives the heading, the camera stays
     # level) or a fixed wing that turns by banking (psi_dot = g tan(bank) / V), its body and cameras rolling.
-    model: str = param("unicycle", "", "unicycle (the paper's: psi_ddot drives the heading) or fixed_wing (turns by "
-                                    "banking)", kind="str")
-    max_bank_deg: float | None = param(None, "deg", "fixed_wing: bank limit, in (0, 90) "
-                                                 f"(default {FIXED_WING_BANK_DEG:g})", kind="float")
-    roll_time_constant_s: float | None = param(None, "s", "fixed_wing: time constant of the first-order roll response "
-                                                       "to the bank command, >= 0 (default "
-                                                       f"{FIXED_WING_ROLL_TIME_CONSTANT_S:g})", kind="float")
-    max_roll_rate_deg_s: float | None = param(None, "deg/s", "fixed_wing: roll-rate limit, > 0 (default "
-                                                          f"{FIXED_WING_ROLL_RATE_DEG_S:g})", kind="float")
+    model: str = param(
+        "unicycle",
+        "",
+        "unicycle (the paper's: psi_ddot drives the heading) or fixed_wing (turns by banking)",
+        kind="str",
+    )
+    max_bank_deg: float | None = param(
+        None, "deg", f"fixed_wing: bank limit, in (0, 90) (default {FIXED_WING_BANK_DEG:g})", kind="float"
+    )
+    roll_time_constant_s: float | None = param(
+        None,
+        "s",
+        "fixed_wing: time constant of the first-order roll response "
+        "to the bank command, >= 0 (default "
+        f"{FIXED_WING_ROLL_TIME_CONSTANT_S:g})",
+        kind="float",
+    )
+    max_roll_rate_deg_s: float | None = param(
+        None, "deg/s", f"fixed_wing: roll-rate limit, > 0 (default {FIXED_WING_ROLL_RATE_DEG_S:g})", kind="float"
+    )
 
     @property
     def fixed_wing(self) -> bool:
@@ -79,11 +102,16 @@ class Goal:
 class Obstacle:
     position: Vec2 = param(None, "m", "cylinder axis position (required)", kind="vec2")
     radius: float = param(None, "m", "true cylinder radius (required)", kind="float")
-    estimated_radius: float | None = param(None, "m", "size prior given to size-dependent laws (default: true radius)",
-                                        kind="float")
+    estimated_radius: float | None = param(
+        None, "m", "size prior given to size-dependent laws (default: true radius)", kind="float"
+    )
     name: str | None = param(None, "", "name in outputs (default obstacle_<n>, 1-based)", kind="str")
-    velocity: Vec2 = param((0.0, 0.0), "m/s", "constant ground velocity [east, north]: the axis is at position + "
-                                           "velocity x t (default: standing)", kind="vec2")
+    velocity: Vec2 = param(
+        (0.0, 0.0),
+        "m/s",
+        "constant ground velocity [east, north]: the axis is at position + velocity x t (default: standing)",
+        kind="vec2",
+    )
 
     @property
     def assumed_radius(self) -> float:
@@ -97,7 +125,7 @@ class Obstacle:
 SENSOR_MODES = ("geometric", "rendered")
 
 FACES = (4, 6)
-RENDERED_RATE_HZ = 5.0       # default sensor rate of the rendered camera (the geometric one runs every control step)
+RENDERED_RATE_HZ = 5.0  # default sensor rate of the rendered camera (the geometric one runs every control step)
 MAX_RESOLUTION = 2048
 
 
@@ -117,21 +145,40 @@ class SensorSpec:
     mode: str = param("geometric", "", "geometric (exact widths) or rendered (a cubemap of MuJoCo cameras)", kind="str")
     resolution: int = param(256, "px", "rendered: pixels per cubemap face side (even)", kind="int")
     faces: int = param(4, "", "rendered: 4 horizon faces or 6 for the full sphere", kind="int")
-    rate_hz: float | None = param(None, "Hz", "frames per second (default: every control step for geometric, "
-                                           f"{RENDERED_RATE_HZ:g} Hz for rendered); control period x rate <= 1, "
-                                           "its inverse a whole number", kind="float")
-    estimator: str | None = param(None, "", "expansion-rate estimator: finite_difference, least_squares, kalman "
-                                         "(default: finite_difference for geometric, least_squares for rendered)",
-                               kind="str")
+    rate_hz: float | None = param(
+        None,
+        "Hz",
+        "frames per second (default: every control step for geometric, "
+        f"{RENDERED_RATE_HZ:g} Hz for rendered); control period x rate <= 1, "
+        "its inverse a whole number",
+        kind="float",
+    )
+    estimator: str | None = param(
+        None,
+        "",
+        "expansion-rate estimator: finite_difference, least_squares, kalman "
+        "(default: finite_difference for geometric, least_squares for rendered)",
+        kind="str",
+    )
     estimator_window_s: float = param(10.0, "s", "least_squares: fit window")
-    estimator_process_noise: float = param(1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise")
-    estimator_width_noise_rad: float | None = param(None, "rad", "kalman: width measurement noise (default: 1/resolution "
-                                                              "for rendered, 1e-4 for geometric)", kind="float")
+    estimator_process_noise: float = param(
+        1e-9, "rad^2/s^3", "kalman: spectral density of the width acceleration noise"
+    )
+    estimator_width_noise_rad: float | None = param(
+        None,
+        "rad",
+        "kalman: width measurement noise (default: 1/resolution for rendered, 1e-4 for geometric)",
+        kind="float",
+    )
     # A rolled camera (uav.model = fixed_wing, docs/fixed_wing.md): read along the world horizon with the known bank
     # (what a real system does with its IMU), or read the image's horizon row as if the camera were level.
-    roll_compensation: bool = param(True, "", "fixed_wing: read widths along the world horizon using the known bank "
-                                           "(true) or along the rolled image row (false); the unicycle never rolls",
-                                 kind="bool")
+    roll_compensation: bool = param(
+        True,
+        "",
+        "fixed_wing: read widths along the world horizon using the known bank "
+        "(true) or along the rolled image row (false); the unicycle never rolls",
+        kind="bool",
+    )
 
     @property
     def rendered(self) -> bool:
@@ -163,10 +210,12 @@ class SensorSpec:
 class Actuator:
     max_yaw_accel: float = param(10.0, "rad/s^2", "yaw angular-acceleration limit (actuator ctrlrange)")
     lag_s: float = param(0.0, "s", "first-order lag of the yaw acceleration (MuJoCo filterexact); 0 = none")
-    delay_s: float = param(0.0, "s", "pure delay of the yaw command (MuJoCo actuator delay); whole multiple of "
-                                  "sim.timestep_s; 0 = none")
-    max_bank_deg: float | None = param(None, "deg", "coordinated-turn limit |psi_dot| <= g tan(bank) / airspeed; "
-                                                 "default none", kind="float")
+    delay_s: float = param(
+        0.0, "s", "pure delay of the yaw command (MuJoCo actuator delay); whole multiple of sim.timestep_s; 0 = none"
+    )
+    max_bank_deg: float | None = param(
+        None, "deg", "coordinated-turn limit |psi_dot| <= g tan(bank) / airspeed; default none", kind="float"
+    )
 
 
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe", "custom")
@@ -176,27 +225,37 @@ GUST_SHAPES = ("one_minus_cos", "step", "ramp")
 @dataclass(frozen=True)
 class Gust:
     start_s: float = param(None, "s", "gust onset time (required)", kind="float")
-    duration_s: float = param(None, "s", "gust length (required): 1-cos pulse length, step length or ramp rise time",
-                              kind="float")
+    duration_s: float = param(
+        None, "s", "gust length (required): 1-cos pulse length, step length or ramp rise time", kind="float"
+    )
     amplitude: Vec2 = param(None, "m/s", "peak gust velocity [east, north] (required)", kind="vec2")
-    shape: str = param("one_minus_cos", "", "one_minus_cos | step | ramp (ramp holds its amplitude afterwards)", kind="str")
+    shape: str = param(
+        "one_minus_cos", "", "one_minus_cos | step | ramp (ramp holds its amplitude afterwards)", kind="str"
+    )
 
 
 @dataclass(frozen=True)
 class Wind:
     mean: Vec2 = param((0.0, 0.0), "m/s", "constant wind [east, north]", kind="vec2")
-    turbulence: str = param("none", "", "Dryden MIL-F-8785C level: none | light | moderate | severe | custom", kind="str")
+    turbulence: str = param(
+        "none", "", "Dryden MIL-F-8785C level: none | light | moderate | severe | custom", kind="str"
+    )
     altitude_m: float = param(100.0, "m", "altitude for the low-altitude Dryden scales, in (0, 304.8]")
     sigma_mps: Vec2 | None = param(None, "m/s", "custom turbulence only: [sigma_u, sigma_v]", kind="vec2")
     length_m: Vec2 | None = param(None, "m", "custom turbulence only: [L_u, L_v]", kind="vec2")
-    shear_per_s: tuple[Vec2, Vec2] | None = param(None, "1/s", "linear shear: wind += G @ position, "
-                                                            "G = [[dWe/dx, dWe/dy], [dWn/dx, dWn/dy]]", kind="mat2")
+    shear_per_s: tuple[Vec2, Vec2] | None = param(
+        None, "1/s", "linear shear: wind += G @ position, G = [[dWe/dx, dWe/dy], [dWn/dx, dWn/dy]]", kind="mat2"
+    )
     gusts: tuple[Gust, ...] = param((), "", "scheduled discrete gusts ([[wind.gusts]])", kind=Gust, many=True)
 
     @property
     def active(self) -> bool:
-        return (tuple(self.mean) != (0.0, 0.0) or self.turbulence != "none" or self.shear_per_s is not None
-                or bool(self.gusts))
+        return (
+            tuple(self.mean) != (0.0, 0.0)
+            or self.turbulence != "none"
+            or self.shear_per_s is not None
+            or bool(self.gusts)
+        )
 
 
 @dataclass(frozen=True)
@@ -204,8 +263,6 @@ class Sim:
     timestep_s: float = param(0.01, "s", "MuJoCo physics timestep")
     control_period_s: float = param(0.05, "s", "sensor and steering period; a whole multiple of timestep_s")
     time_limit_s: float | None = param(None, "s", "episode time limit (default: 3 x straight-line time)", kind="float")
-
-
 
 
 @dataclass(frozen=True)
@@ -222,8 +279,9 @@ class Scenario:
 
     def __post_init__(self) -> None:
         # Fill obstacle names first, so every later message can use them.
-        named = tuple(o if o.name is not None else replace(o, name=f"obstacle_{i + 1}")
-                      for i, o in enumerate(self.obstacles))
+        named = tuple(
+            o if o.name is not None else replace(o, name=f"obstacle_{i + 1}") for i, o in enumerate(self.obstacles)
+        )
         object.__setattr__(self, "obstacles", named)
         _validate(self)
 
@@ -260,6 +318,7 @@ class Scenario:
 
 # ---------------------------------------------------------------------------------------------------- validation
 
+
 def _validate(s: Scenario) -> None:
     name("name", s.name)
     u = s.uav
@@ -275,15 +334,19 @@ def _validate(s: Scenario) -> None:
     vec2("goal.position", s.goal.position)
     positive("goal.radius", s.goal.radius, "m")
     if s.straight_line_m <= s.goal.radius:
-        raise ValidationError("goal.position", list(s.goal.position),
-                              f"must be farther than goal.radius = {s.goal.radius} m from uav.start")
+        raise ValidationError(
+            "goal.position",
+            list(s.goal.position),
+            f"must be farther than goal.radius = {s.goal.radius} m from uav.start",
+        )
     positive("sensor.range", s.sensor.range, "m")
     if s.sensor.slots is not None:
         if isinstance(s.sensor.slots, bool) or not isinstance(s.sensor.slots, int):
             raise ValidationError("sensor.slots", s.sensor.slots, "must be an integer")
         if s.sensor.slots < max(1, len(s.obstacles)):
-            raise ValidationError("sensor.slots", s.sensor.slots,
-                                  f"must be >= the number of obstacles ({len(s.obstacles)}) and >= 1")
+            raise ValidationError(
+                "sensor.slots", s.sensor.slots, f"must be >= the number of obstacles ({len(s.obstacles)}) and >= 1"
+            )
     positive("actuator.max_yaw_accel", s.actuator.max_yaw_accel, "rad/s^2")
     _validate_sim(s.sim)
     _validate_disturbances(s)
@@ -306,14 +369,20 @@ def _validate(s: Scenario) -> None:
             raise ValidationError(f"{where}.name", o.name, "must be unique among obstacles")
         seen.add(o.name)
         if math.dist(o.position, u.start) <= o.radius + u.radius:
-            raise ValidationError(f"{where}.position", list(o.position),
-                                  f"overlaps the UAV at uav.start = {list(u.start)}: centre distance must exceed "
-                                  f"radius + uav.radius = {o.radius + u.radius} m")
+            raise ValidationError(
+                f"{where}.position",
+                list(o.position),
+                f"overlaps the UAV at uav.start = {list(u.start)}: centre distance must exceed "
+                f"radius + uav.radius = {o.radius + u.radius} m",
+            )
         # A moving obstacle may cross the goal later; at the start it must not sit on it.
         if math.dist(o.position, s.goal.position) <= o.radius + u.radius:
-            raise ValidationError(f"{where}.position", list(o.position),
-                                  f"the goal {list(s.goal.position)} lies inside it: centre distance must exceed "
-                                  f"radius + uav.radius = {o.radius + u.radius} m")
+            raise ValidationError(
+                f"{where}.position",
+                list(o.position),
+                f"the goal {list(s.goal.position)} lies inside it: centre distance must exceed "
+                f"radius + uav.radius = {o.radius + u.radius} m",
+            )
 
 
 def _validate_vehicle(s: Scenario) -> None:
@@ -326,9 +395,12 @@ def _validate_vehicle(s: Scenario) -> None:
     if not u.fixed_wing:
         for key in keys:
             if getattr(u, key) is not None:
-                raise ValidationError(f"uav.{key}", getattr(u, key),
-                                      "only for uav.model = 'fixed_wing' (the unicycle does not bank; its "
-                                      "coordinated-turn limit is actuator.max_bank_deg)")
+                raise ValidationError(
+                    f"uav.{key}",
+                    getattr(u, key),
+                    "only for uav.model = 'fixed_wing' (the unicycle does not bank; its "
+                    "coordinated-turn limit is actuator.max_bank_deg)",
+                )
         return
     if u.max_bank_deg is not None and not 0.0 < number("uav.max_bank_deg", u.max_bank_deg, "deg") < 90.0:
         raise ValidationError("uav.max_bank_deg", u.max_bank_deg, "must be in (0, 90) deg")
@@ -337,12 +409,17 @@ def _validate_vehicle(s: Scenario) -> None:
     if u.max_roll_rate_deg_s is not None:
         positive("uav.max_roll_rate_deg_s", u.max_roll_rate_deg_s, "deg/s")
     if a.max_bank_deg is not None:
-        raise ValidationError("actuator.max_bank_deg", a.max_bank_deg,
-                              "not with uav.model = 'fixed_wing': its bank is a state, limited by uav.max_bank_deg")
+        raise ValidationError(
+            "actuator.max_bank_deg",
+            a.max_bank_deg,
+            "not with uav.model = 'fixed_wing': its bank is a state, limited by uav.max_bank_deg",
+        )
     if a.lag_s != 0.0:
-        raise ValidationError("actuator.lag_s", a.lag_s,
-                              "must be 0 with uav.model = 'fixed_wing': its lag is the roll response "
-                              "(uav.roll_time_constant_s)")
+        raise ValidationError(
+            "actuator.lag_s",
+            a.lag_s,
+            "must be 0 with uav.model = 'fixed_wing': its lag is the roll response (uav.roll_time_constant_s)",
+        )
 
 
 def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
@@ -351,17 +428,21 @@ def _validate_camera(c: SensorSpec, control_period_s: float) -> None:
     if isinstance(c.resolution, bool) or not isinstance(c.resolution, int):
         raise ValidationError("sensor.resolution", c.resolution, "must be an integer (px per face side)")
     if not 16 <= c.resolution <= MAX_RESOLUTION or c.resolution % 2:
-        raise ValidationError("sensor.resolution", c.resolution,
-                              f"must be an even number of px from 16 to {MAX_RESOLUTION}")
+        raise ValidationError(
+            "sensor.resolution", c.resolution, f"must be an even number of px from 16 to {MAX_RESOLUTION}"
+        )
     if isinstance(c.faces, bool) or c.faces not in FACES:
         raise ValidationError("sensor.faces", c.faces, "must be one of: 4, 6")
     if c.rate_hz is not None:
         rate = positive("sensor.rate_hz", c.rate_hz, "Hz")
         k = 1.0 / (rate * control_period_s)
         if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-6 * k:
-            raise ValidationError("sensor.rate_hz", c.rate_hz,
-                                  f"must be the control rate {1.0 / control_period_s:g} Hz divided by a whole number "
-                                  f"(sim.control_period_s = {control_period_s} s)")
+            raise ValidationError(
+                "sensor.rate_hz",
+                c.rate_hz,
+                f"must be the control rate {1.0 / control_period_s:g} Hz divided by a whole number "
+                f"(sim.control_period_s = {control_period_s} s)",
+            )
     if c.estimator is not None and c.estimator not in ESTIMATORS:
         raise unknown_choice("sensor.estimator", c.estimator, ESTIMATORS)
     positive("sensor.estimator_window_s", c.estimator_window_s, "s")
@@ -375,8 +456,9 @@ def _validate_sim(sim: Sim) -> None:
     period = positive("sim.control_period_s", sim.control_period_s, "s")
     k = period / dt
     if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-9 * k:
-        raise ValidationError("sim.control_period_s", sim.control_period_s,
-                              f"must be a whole multiple (>= 1) of sim.timestep_s = {dt} s")
+        raise ValidationError(
+            "sim.control_period_s", sim.control_period_s, f"must be a whole multiple (>= 1) of sim.timestep_s = {dt} s"
+        )
     if sim.time_limit_s is not None:
         positive("sim.time_limit_s", sim.time_limit_s, "s")
 
@@ -393,13 +475,18 @@ def _validate_disturbances(s: Scenario) -> None:
         nonnegative(f"sensor.{key}", getattr(sen, key), "deg")
     for key in ("bearing_bias_deg", "width_bias_deg"):
         number(f"sensor.{key}", getattr(sen, key), "deg")
-    whole_multiple("sensor.latency_s", nonnegative("sensor.latency_s", sen.latency_s, "s"),
-                 s.sim.control_period_s, "sim.control_period_s")
+    whole_multiple(
+        "sensor.latency_s",
+        nonnegative("sensor.latency_s", sen.latency_s, "s"),
+        s.sim.control_period_s,
+        "sim.control_period_s",
+    )
     if not 0.0 <= number("sensor.dropout_prob", sen.dropout_prob) < 1.0:
         raise ValidationError("sensor.dropout_prob", sen.dropout_prob, "must be in [0, 1)")
     if number("sensor.size_prior_error_rel", sen.size_prior_error_rel) <= -1.0:
-        raise ValidationError("sensor.size_prior_error_rel", sen.size_prior_error_rel,
-                              "must be > -1 (the size prior must stay positive)")
+        raise ValidationError(
+            "sensor.size_prior_error_rel", sen.size_prior_error_rel, "must be > -1 (the size prior must stay positive)"
+        )
     w = s.wind
     vec2("wind.mean", w.mean, "m/s")
     if w.turbulence not in TURBULENCE_LEVELS:

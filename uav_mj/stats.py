@@ -39,8 +39,9 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> Interval:
     return Interval(p, low, high)
 
 
-def paired_bootstrap(differences: np.ndarray, confidence: float = 0.95, resamples: int = 4000,
-                     seed: int = 0) -> Interval:
+def paired_bootstrap(
+    differences: np.ndarray, confidence: float = 0.95, resamples: int = 4000, seed: int = 0
+) -> Interval:
     """Mean of paired differences (law A minus law B on the same seeds) with a percentile bootstrap interval."""
     d = np.asarray(differences, dtype=float)
     d = d[np.isfinite(d)]

@@ -24,8 +24,17 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
-from uav_mj.kernel import (COLLISION, NON_FINITE, OUTCOMES, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT, Kernel, Policy,
-                           Steering)
+from uav_mj.kernel import (
+    COLLISION,
+    NON_FINITE,
+    OUTCOMES,
+    PHYSICS_ERROR,
+    REACHED_GOAL,
+    TIMEOUT,
+    Kernel,
+    Policy,
+    Steering,
+)
 from uav_mj.observation import Observation, SteeringTerms, observation_spec
 from uav_mj.randomness import episode_seed
 from uav_mj.scenario import Scenario
@@ -35,8 +44,13 @@ __all__ = ["UavTask", "Policy", "OUTCOMES", "REACHED_GOAL", "COLLISION", "TIMEOU
 
 
 class UavTask(control.Task):
-    def __init__(self, scenario: Scenario, world: World, policy: Policy | None = None,
-                 random: int | np.random.RandomState | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        world: World,
+        policy: Policy | None = None,
+        random: int | np.random.RandomState | None = None,
+    ) -> None:
         self.scenario = scenario
         self.world = world
         self.policy = policy
@@ -46,8 +60,9 @@ class UavTask(control.Task):
         self._steering = Steering([policy]) if policy is not None else None
         self._mocap_rows = np.flatnonzero(world.obstacle_mocap >= 0)
         self._mocap_ids = world.obstacle_mocap[self._mocap_rows]
-        self._random = random if random is None or isinstance(random, np.random.RandomState) else \
-            np.random.RandomState(random)
+        self._random = (
+            random if random is None or isinstance(random, np.random.RandomState) else np.random.RandomState(random)
+        )
         self._next_seed: int | None = None
 
     @property
@@ -61,8 +76,8 @@ class UavTask(control.Task):
 
     # -- what the episode loop and users read after each step ----------------------------------------------------
     outcome: str | None
-    observation: Observation        # the latest observation (what get_observation returns)
-    terms: SteeringTerms | None     # the wrapped policy's terms for the last step (lane axis of one)
+    observation: Observation  # the latest observation (what get_observation returns)
+    terms: SteeringTerms | None  # the wrapped policy's terms for the last step (lane axis of one)
 
     @property
     def obstacle_xy(self) -> np.ndarray:
@@ -74,8 +89,11 @@ class UavTask(control.Task):
         return self.kernel.position[0]
 
     def initialize_episode(self, physics) -> None:
-        seed = self._next_seed if self._next_seed is not None else (
-            self.scenario.seed if self._random is None else episode_seed(self._random))
+        seed = (
+            self._next_seed
+            if self._next_seed is not None
+            else (self.scenario.seed if self._random is None else episode_seed(self._random))
+        )
         self._next_seed = None
         self.kernel.reseed([seed])
         d = physics.data
@@ -125,8 +143,9 @@ class UavTask(control.Task):
     # -- dm_control interface --------------------------------------------------------------------------------------
     def action_spec(self, physics) -> specs.BoundedArray:
         shape = (0,) if self.policy is not None else (1,)
-        return specs.BoundedArray(shape=shape, dtype=np.float64, minimum=-self._limit, maximum=self._limit,
-                                  name="yaw_accel")
+        return specs.BoundedArray(
+            shape=shape, dtype=np.float64, minimum=-self._limit, maximum=self._limit, name="yaw_accel"
+        )
 
     def observation_spec(self, physics) -> OrderedDict[str, specs.Array]:
         return observation_spec(self.scenario.slots)

@@ -16,12 +16,12 @@ import numpy as np
 class Truth(NamedTuple):
     """Leading lane dims like the observation; padded slots have radius 0, zero velocity and lie ~1e12 m away."""
 
-    distance: np.ndarray           # (..., S) m, UAV centre to obstacle centre
-    relative: np.ndarray           # (..., S, 2) m, obstacle centre minus UAV position (x east, y north)
-    radius: np.ndarray             # (..., S) m, true obstacle radius (0 in padding)
+    distance: np.ndarray  # (..., S) m, UAV centre to obstacle centre
+    relative: np.ndarray  # (..., S, 2) m, obstacle centre minus UAV position (x east, y north)
+    radius: np.ndarray  # (..., S) m, true obstacle radius (0 in padding)
     obstacle_velocity: np.ndarray  # (..., S, 2) m/s, constant ground velocity of each obstacle
-    velocity: np.ndarray           # (..., 2) m/s, the UAV's ground velocity
-    turn_rate_limit: np.ndarray    # (...) rad/s, the coordinated-turn limit |psi_dot| (inf without a bank limit)
+    velocity: np.ndarray  # (..., 2) m/s, the UAV's ground velocity
+    turn_rate_limit: np.ndarray  # (...) rad/s, the coordinated-turn limit |psi_dot| (inf without a bank limit)
 
     def take(self, rows: np.ndarray) -> Truth:
         """The truth of these lanes (rows of the leading axis)."""

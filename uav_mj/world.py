@@ -21,7 +21,8 @@ import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco.wrapper import MjModel as DmMjModel
 
-from uav_mj.fixed_wing import GRAVITY, Autopilot, turn_rate_limit as coordinated_turn_rate  # noqa: F401 (GRAVITY: re-exported)
+from uav_mj.fixed_wing import GRAVITY, Autopilot  # noqa: F401 (GRAVITY: re-exported)
+from uav_mj.fixed_wing import turn_rate_limit as coordinated_turn_rate
 from uav_mj.scenario import Scenario
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
@@ -34,8 +35,8 @@ OBSTACLE_RGBA = (0.85, 0.25, 0.2, 1.0)
 # The fixed wing's extra names (fixed_wing_xml), and the stiffness of its servos: kv = SERVO_RATE x inertia, like the
 # translational servos' 1e4 x mass, so each settles in 1e-4 s.
 AIRFRAME, ROLL, ROLL_RATE, YAW_RATE = "airframe", "roll", "roll_rate", "yaw_rate"
-SERVO_RATE = 1.0e4           # 1/s
-NOMINAL_INERTIA = 1.0e-6     # kg m^2 (heading frame) and kg (airframe): MuJoCo needs mass and inertia on moving bodies
+SERVO_RATE = 1.0e4  # 1/s
+NOMINAL_INERTIA = 1.0e-6  # kg m^2 (heading frame) and kg (airframe): MuJoCo needs mass and inertia on moving bodies
 
 
 def obstacle_geom_name(name: str) -> str:
@@ -46,11 +47,11 @@ def obstacle_geom_name(name: str) -> str:
 class StateLayout:
     """Where the vehicle sits in the model's arrays, resolved once by `build`."""
 
-    qpos_adr: np.ndarray   # (3,) x, y, yaw
-    dof_adr: np.ndarray    # (3,) x_dot, y_dot, yaw_rate
-    airspeed: int          # actuator ids
+    qpos_adr: np.ndarray  # (3,) x, y, yaw
+    dof_adr: np.ndarray  # (3,) x_dot, y_dot, yaw_rate
+    airspeed: int  # actuator ids
     sideslip: int
-    yaw: int               # psi_ddot in (the unicycle's yaw torque; the fixed wing's turn-rate integrator)
+    yaw: int  # psi_ddot in (the unicycle's yaw torque; the fixed wing's turn-rate integrator)
     # The fixed wing (-1 for the unicycle): the roll joint's qpos and dof, the two servos, the turn-rate command's act.
     roll_qpos: int = -1
     roll_dof: int = -1
@@ -79,20 +80,20 @@ class World:
     """A compiled model and everything the episode needs to index it."""
 
     model: mujoco.MjModel
-    qpos_adr: np.ndarray        # (3,) qpos addresses of x, y, yaw
-    dof_adr: np.ndarray         # (3,) qvel addresses of x, y, yaw
+    qpos_adr: np.ndarray  # (3,) qpos addresses of x, y, yaw
+    dof_adr: np.ndarray  # (3,) qvel addresses of x, y, yaw
     actuator_airspeed: int
     actuator_sideslip: int
     actuator_yaw: int
     obstacle_geoms: np.ndarray  # (N,) geom ids, scenario order
-    obstacle_xy: np.ndarray     # (N, 2) m, at t = 0 (moving ones: geometry.positions_at)
+    obstacle_xy: np.ndarray  # (N, 2) m, at t = 0 (moving ones: geometry.positions_at)
     obstacle_radius: np.ndarray  # (N,) m, true
     obstacle_assumed_radius: np.ndarray  # (N,) m, size priors given to laws
     obstacle_names: tuple[str, ...]
     obstacle_velocity: np.ndarray  # (N, 2) m/s, constant (0 for standing ones)
-    obstacle_mocap: np.ndarray     # (N,) mocap ids of the moving obstacles' bodies, -1 for standing ones
+    obstacle_mocap: np.ndarray  # (N,) mocap ids of the moving obstacles' bodies, -1 for standing ones
     max_turn_rate: float | None = None  # rad/s, the unicycle's coordinated-turn clamp g tan(bank_max) / airspeed
-    fixed_wing: dict | None = None      # the fixed wing's StateLayout fields (roll_qpos, ...); None for the unicycle
+    fixed_wing: dict | None = None  # the fixed wing's StateLayout fields (roll_qpos, ...); None for the unicycle
     autopilot: Autopilot | None = None  # the fixed wing's inner-loop constants (one lane)
 
     @property
@@ -101,15 +102,24 @@ class World:
 
     @property
     def layout(self) -> StateLayout:
-        return StateLayout(self.qpos_adr, self.dof_adr, self.actuator_airspeed, self.actuator_sideslip,
-                           self.actuator_yaw, **(self.fixed_wing or {}))
+        return StateLayout(
+            self.qpos_adr,
+            self.dof_adr,
+            self.actuator_airspeed,
+            self.actuator_sideslip,
+            self.actuator_yaw,
+            **(self.fixed_wing or {}),
+        )
 
     def physics(self) -> UavPhysics:
         """A fresh dm_control Physics on this model (each environment owns one)."""
         physics = UavPhysics.from_model(DmMjModel(self.model))
         if self.max_turn_rate is not None:
-            physics.turn_limit = (int(self.dof_adr[2]), self.max_turn_rate,
-                                  float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]) * self.model.opt.timestep)
+            physics.turn_limit = (
+                int(self.dof_adr[2]),
+                self.max_turn_rate,
+                float(self.model.actuator_ctrlrange[self.actuator_yaw, 1]) * self.model.opt.timestep,
+            )
         if self.autopilot is not None:
             physics.autopilot = (self.layout, self.autopilot)
         return physics
@@ -125,8 +135,9 @@ def clamp_turn_rate(turn_rate: np.ndarray, limit: np.ndarray) -> np.ndarray:
     return np.where(np.abs(turn_rate) > limit, np.copysign(limit, turn_rate), turn_rate)
 
 
-def autopilot_step(layout: StateLayout, autopilot: Autopilot, qpos: np.ndarray, act: np.ndarray,
-                   ctrl: np.ndarray) -> None:
+def autopilot_step(
+    layout: StateLayout, autopilot: Autopilot, qpos: np.ndarray, act: np.ndarray, ctrl: np.ndarray
+) -> None:
     """Set the fixed wing's two servo targets for the next physics step from the state now (uav_mj.fixed_wing):
     (M, ...) rows of the lanes; ctrl is written in place. Called before every physics step, by both fronts."""
     roll_rate, yaw_rate = autopilot.controls(layout.turn_rate_command(act), layout.bank(qpos))
@@ -137,7 +148,7 @@ def autopilot_step(layout: StateLayout, autopilot: Autopilot, qpos: np.ndarray, 
 class UavPhysics(dm_mujoco.Physics):
     # (yaw dof, max |psi_dot| in rad/s, max |psi_ddot| x timestep: the most psi_dot can change in one physics step)
     turn_limit: tuple[int, float, float] | None = None
-    autopilot: tuple[StateLayout, Autopilot] | None = None   # the fixed wing's inner loop (world.autopilot_step)
+    autopilot: tuple[StateLayout, Autopilot] | None = None  # the fixed wing's inner loop (world.autopilot_step)
 
     def step(self, nstep: int = 1) -> None:
         if self.autopilot is not None:
@@ -158,7 +169,7 @@ class UavPhysics(dm_mujoco.Physics):
         m = self.model.ptr
         with self.check_invalid_state():
             for _ in range(nstep):
-                if self.legacy_step:   # dm_control's convention: mj_step1 has already run for this state
+                if self.legacy_step:  # dm_control's convention: mj_step1 has already run for this state
                     mujoco.mj_step2(m, d)
                 else:
                     mujoco.mj_step(m, d)
@@ -176,7 +187,7 @@ class UavPhysics(dm_mujoco.Physics):
         with self.check_invalid_state():
             for _ in range(nstep):
                 autopilot_step(layout, autopilot, qpos, act, ctrl)
-                if self.legacy_step:   # mj_step1 has already run for this state (it does not read ctrl)
+                if self.legacy_step:  # mj_step1 has already run for this state (it does not read ctrl)
                     mujoco.mj_step2(m, d)
                     mujoco.mj_step1(m, d)
                 else:
@@ -216,17 +227,23 @@ def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
     airframe = ET.Element("body", name=AIRFRAME)
     # Positive roll = left wing down: the bank into a counter-clockwise (psi_dot > 0) turn, the heading's sense.
     ET.SubElement(airframe, "joint", name=ROLL, type="hinge", axis="-1 0 0")
-    ET.SubElement(airframe, "inertial", pos=inertial.get("pos", "0 0 0"), quat=inertial.get("quat", "1 0 0 0"),
-                  mass=repr(NOMINAL_INERTIA), diaginertia=inertial.get("diaginertia"))
-    inertial.set("diaginertia", " ".join([repr(NOMINAL_INERTIA)] * 3))   # the heading frame keeps the mass only
+    ET.SubElement(
+        airframe,
+        "inertial",
+        pos=inertial.get("pos", "0 0 0"),
+        quat=inertial.get("quat", "1 0 0 0"),
+        mass=repr(NOMINAL_INERTIA),
+        diaginertia=inertial.get("diaginertia"),
+    )
+    inertial.set("diaginertia", " ".join([repr(NOMINAL_INERTIA)] * 3))  # the heading frame keeps the mass only
     for child in list(uav):
-        if child.tag in ("geom", "camera"):   # the airframe's shape and its cameras roll with it
+        if child.tag in ("geom", "camera"):  # the airframe's shape and its cameras roll with it
             uav.remove(child)
             airframe.append(child)
     uav.append(airframe)
     actuators = root.find("actuator")
     yaw = actuators.find(f"general[@name='{YAW}']")
-    yaw.set("dyntype", "integrator")   # act = psi_dot_d = integral of the commanded psi_ddot; no force of its own
+    yaw.set("dyntype", "integrator")  # act = psi_dot_d = integral of the commanded psi_ddot; no force of its own
     yaw.set("gainprm", "0")
     yaw.set("actlimited", "true")
     ET.SubElement(actuators, "velocity", name=ROLL_RATE, joint=ROLL, kv="1")
@@ -251,18 +268,25 @@ def build(scenario: Scenario) -> World:
         # scripting a body's pose), so the model's state (and a rendered image) shows where it is.
         parent, z = spec.worldbody, OBSTACLE_HEIGHT_M / 2
         if o.moving:
-            parent = spec.worldbody.add_body(name=obstacle_geom_name(o.name), mocap=True,
-                                             pos=[o.position[0], o.position[1], 0.0])
+            parent = spec.worldbody.add_body(
+                name=obstacle_geom_name(o.name), mocap=True, pos=[o.position[0], o.position[1], 0.0]
+            )
         parent.add_geom(
-            name=obstacle_geom_name(o.name), type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            name=obstacle_geom_name(o.name),
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[o.radius, OBSTACLE_HEIGHT_M / 2, 0.0],
             pos=[0.0, 0.0, z] if o.moving else [o.position[0], o.position[1], z],
-            rgba=OBSTACLE_RGBA, contype=0, conaffinity=0)
+            rgba=OBSTACLE_RGBA,
+            contype=0,
+            conaffinity=0,
+        )
     limit = scenario.actuator.max_yaw_accel
     yaw = spec.actuator(YAW)
     yaw.ctrlrange = [-limit, limit]
     a = scenario.actuator
-    if a.lag_s > 0.0:  # exact first-order lag of the achieved yaw acceleration, any timestep (filterexact; MuJoCo's forward-Euler 'filter' diverges for dt > 2 tau)
+    # The exact first-order lag of the achieved yaw acceleration, at any timestep (filterexact; MuJoCo's
+    # forward-Euler 'filter' diverges for dt > 2 tau).
+    if a.lag_s > 0.0:
         yaw.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
         yaw.dynprm = [a.lag_s] + [0.0] * 9
     if a.delay_s > 0.0:  # pure transport delay: a ring buffer of past controls in the physics state
@@ -270,7 +294,7 @@ def build(scenario: Scenario) -> World:
         # then, which would hold the previous control one step longer. Half a step less lands between samples.
         yaw.delay = a.delay_s - 0.5 * scenario.sim.timestep_s
         yaw.nsample = round(a.delay_s / scenario.sim.timestep_s) + 2
-    if fixed_wing:   # the turn-rate command saturates at the bank limit's rate (the autopilot's anti-windup)
+    if fixed_wing:  # the turn-rate command saturates at the bank limit's rate (the autopilot's anti-windup)
         yaw.actrange = [-turn_rate_limit(scenario), turn_rate_limit(scenario)]
     model = spec.compile()
 
@@ -280,11 +304,18 @@ def build(scenario: Scenario) -> World:
     if fixed_wing:
         airframe, roll_dof = model.body(AIRFRAME).id, model.joint(ROLL).dofadr[0]
         _velocity_servo(model, ROLL_RATE, SERVO_RATE * (model.body_inertia[airframe, 0] + model.dof_armature[roll_dof]))
-        _velocity_servo(model, YAW_RATE, SERVO_RATE * (model.body_inertia[airframe, 2] + model.body_inertia[uav, 2]
-                                                       + model.dof_armature[yaw_dof]))
-        extra = dict(roll_qpos=int(model.joint(ROLL).qposadr[0]), roll_dof=int(roll_dof),
-                     roll_rate=model.actuator(ROLL_RATE).id, yaw_rate=model.actuator(YAW_RATE).id,
-                     turn_command=int(model.actuator_actadr[model.actuator(YAW).id]))
+        _velocity_servo(
+            model,
+            YAW_RATE,
+            SERVO_RATE * (model.body_inertia[airframe, 2] + model.body_inertia[uav, 2] + model.dof_armature[yaw_dof]),
+        )
+        extra = dict(
+            roll_qpos=int(model.joint(ROLL).qposadr[0]),
+            roll_dof=int(roll_dof),
+            roll_rate=model.actuator(ROLL_RATE).id,
+            yaw_rate=model.actuator(YAW_RATE).id,
+            turn_command=int(model.actuator_actadr[model.actuator(YAW).id]),
+        )
         autopilot = Autopilot.of([scenario.uav], scenario.sim.timestep_s)
     else:
         # The yaw actuator's gain must equal the yaw inertia, so that ctrl is psi_ddot exactly (eq. 4).
@@ -302,8 +333,14 @@ def build(scenario: Scenario) -> World:
         obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
         obstacle_names=tuple(o.name for o in scenario.obstacles),
         obstacle_velocity=np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 2),
-        obstacle_mocap=np.array([model.body_mocapid[model.body(obstacle_geom_name(o.name)).id] if o.moving else -1
-                                 for o in scenario.obstacles], dtype=int),
+        obstacle_mocap=np.array(
+            [
+                model.body_mocapid[model.body(obstacle_geom_name(o.name)).id] if o.moving else -1
+                for o in scenario.obstacles
+            ],
+            dtype=int,
+        ),
         max_turn_rate=None if a.max_bank_deg is None else turn_rate_limit(scenario),
-        fixed_wing=extra, autopilot=autopilot,
+        fixed_wing=extra,
+        autopilot=autopilot,
     )

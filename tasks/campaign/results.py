@@ -16,8 +16,9 @@ import csv
 import io
 import math
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from tasks.campaign.episode import METRIC_COLUMNS, VEHICLE_COLUMNS
 from uav_mj.errors import InputError
@@ -33,8 +34,14 @@ def columns(configs: Iterable[dict[str, Any]]) -> list[str]:
         law.update(c["law_params"])
         dist.update(f"{s}.{k}" for s, values in c["overrides"].items() for k in values)
         fixed_wing = fixed_wing or c["overrides"].get("uav", {}).get("model") == "fixed_wing"
-    return [*KEY_COLUMNS, *(f"gen.{k}" for k in sorted(gen)), *(f"law.{k}" for k in sorted(law)),
-            *(f"dist.{k}" for k in sorted(dist)), *METRIC_COLUMNS, *(VEHICLE_COLUMNS if fixed_wing else ())]
+    return [
+        *KEY_COLUMNS,
+        *(f"gen.{k}" for k in sorted(gen)),
+        *(f"law.{k}" for k in sorted(law)),
+        *(f"dist.{k}" for k in sorted(dist)),
+        *METRIC_COLUMNS,
+        *(VEHICLE_COLUMNS if fixed_wing else ()),
+    ]
 
 
 def _cell(v: Any) -> str:
@@ -42,7 +49,7 @@ def _cell(v: Any) -> str:
         return ""
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, float):   # numpy floats too: their repr is np.float64(...), the float's is the number
+    if isinstance(v, float):  # numpy floats too: their repr is np.float64(...), the float's is the number
         return "nan" if math.isnan(v) else repr(float(v))
     return str(v)
 
@@ -90,8 +97,10 @@ def open_table(path: Path, header: list[str]) -> tuple[ResultsTable, set[str]]:
             reader = csv.reader(f)
             existing = next(reader, None)
             if existing is not None and existing != header:
-                raise InputError(f"results file {str(path)!r} was written by a different campaign (its columns "
-                                 "differ); give another --out")
+                raise InputError(
+                    f"results file {str(path)!r} was written by a different campaign (its columns "
+                    "differ); give another --out"
+                )
             done = {r[0] for r in reader if len(r) == len(header)}
     if not path.exists() or path.stat().st_size == 0:
         with open(path, "w", encoding="utf-8", newline="") as f:

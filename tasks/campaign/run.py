@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from tasks.campaign.episode import DEFAULT_ENGINE, ENGINES, RECORD_MODES
 from tasks.campaign.spec import CampaignSpec, campaign_data, expand, load_spec, spec_from_dict
@@ -22,14 +23,27 @@ DEFAULT_CAMPAIGN = Path(__file__).resolve().parent / "campaigns" / "default.toml
 
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="python -m tasks.campaign", description=__doc__.splitlines()[0])
-    p.add_argument("campaign", nargs="?", type=Path,
-                   help="campaign TOML file (default: tasks/campaigns/default.toml, unless --generator is given)")
+    p.add_argument(
+        "campaign",
+        nargs="?",
+        type=Path,
+        help="campaign TOML file (default: tasks/campaigns/default.toml, unless --generator is given)",
+    )
     p.add_argument("--summarize", type=Path, metavar="RESULTS", help="print the summary table of a results CSV")
     p.add_argument("--laws", help="comma-separated laws (overrides the file)")
-    p.add_argument("--generator", action="append", metavar="KIND",
-                   help="generator kind (repeatable; replaces the file's generators)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=V1[,V2...]",
-                   help="generator parameter (a list sweeps), for every --generator")
+    p.add_argument(
+        "--generator",
+        action="append",
+        metavar="KIND",
+        help="generator kind (repeatable; replaces the file's generators)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1[,V2...]",
+        help="generator parameter (a list sweeps), for every --generator",
+    )
     p.add_argument("--seeds", type=int, help="number of seeds (overrides the file)")
     p.add_argument("--seed-start", type=int, help="first seed (overrides the file)")
     p.add_argument("--name", help="campaign name: the table is <out>/<name>.csv")
@@ -37,12 +51,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
     p.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or Ray")
     p.add_argument("--ray-address", help="an existing Ray cluster (default: start a local instance)")
-    p.add_argument("--chunk", default="auto", help="episodes per task sent to a worker: a number, or auto (default: "
-                                                   "batch engine: one task per worker; episode engine: guided, big "
-                                                   "tasks first and single episodes at the end)")
-    p.add_argument("--engine", default=DEFAULT_ENGINE, choices=ENGINES,
-                   help="batch: uav_mj.batch lockstep over each chunk (default); episode: run_episode per episode "
-                        "(the reference; same results bit for bit)")
+    p.add_argument(
+        "--chunk",
+        default="auto",
+        help="episodes per task sent to a worker: a number, or auto (default: "
+        "batch engine: one task per worker; episode engine: guided, big "
+        "tasks first and single episodes at the end)",
+    )
+    p.add_argument(
+        "--engine",
+        default=DEFAULT_ENGINE,
+        choices=ENGINES,
+        help="batch: uav_mj.batch lockstep over each chunk (default); episode: run_episode per episode "
+        "(the reference; same results bit for bit)",
+    )
     p.add_argument("--record", default="none", choices=RECORD_MODES, help="write .rrd recordings (default none)")
     p.add_argument("--limit", type=int, help="run at most this many not-yet-done episodes, then stop")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -99,8 +121,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(listing())
         return 0
     if args.summarize is not None:
-        from tasks.campaign.summarize import render, summarize
         from tasks.campaign.results import read_table
+        from tasks.campaign.summarize import render, summarize
 
         print(render(summarize(read_table(args.summarize))))
         return 0
@@ -113,19 +135,37 @@ def _main(argv: Sequence[str] | None) -> int:
     configs = expand(spec)
     check_writable_dir(args.out, "--out")
     path = args.out / f"{spec.name}.csv"
-    written, total = run_campaign(configs, path, workers=args.workers, backend=args.backend,
-                                  ray_address=args.ray_address, record=args.record,
-                                  record_dir=str(args.out / f"{spec.name}_recordings"), chunk=chunk,
-                                  engine=args.engine,
-                                  limit=args.limit, progress=not args.no_progress)
+    written, total = run_campaign(
+        configs,
+        path,
+        workers=args.workers,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        record=args.record,
+        record_dir=str(args.out / f"{spec.name}_recordings"),
+        chunk=chunk,
+        engine=args.engine,
+        limit=args.limit,
+        progress=not args.no_progress,
+    )
     print(f"{spec.name}: {written} episodes run, {total} in {path}")
     return 0
 
 
-def run_campaign(configs: list[dict[str, Any]], path: Path, *, workers: int = 1, backend: str = "local",
-                 ray_address: str | None = None, record: str = "none", record_dir: str = "logs",
-                 chunk: int | None = None, limit: int | None = None, progress: bool = False,
-                 engine: str = DEFAULT_ENGINE) -> tuple[int, int]:
+def run_campaign(
+    configs: list[dict[str, Any]],
+    path: Path,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    ray_address: str | None = None,
+    record: str = "none",
+    record_dir: str = "logs",
+    chunk: int | None = None,
+    limit: int | None = None,
+    progress: bool = False,
+    engine: str = DEFAULT_ENGINE,
+) -> tuple[int, int]:
     """Run every configuration not yet in the table at `path`; returns (episodes run now, rows in the table)."""
     from tasks.campaign.backends import run_local, run_ray
     from tasks.campaign.results import columns, open_table

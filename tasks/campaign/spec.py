@@ -47,16 +47,16 @@ MAX_EPISODES = 1_000_000
 class GeneratorEntry:
     kind: str
     label: str
-    sweep: tuple[tuple[str, tuple[Any, ...]], ...]   # (param, values); a scalar is a 1-value sweep
+    sweep: tuple[tuple[str, tuple[Any, ...]], ...]  # (param, values); a scalar is a 1-value sweep
 
 
 @dataclass(frozen=True)
 class CampaignSpec:
     name: str
     laws: tuple[str, ...]
-    law_params: dict[str, dict[str, Any]]            # law -> full params (defaults filled)
+    law_params: dict[str, dict[str, Any]]  # law -> full params (defaults filled)
     generators: tuple[GeneratorEntry, ...]
-    levels: dict[str, dict[str, dict[str, Any]]]     # level -> section -> key -> value
+    levels: dict[str, dict[str, dict[str, Any]]]  # level -> section -> key -> value
     seeds: tuple[int, ...]
 
 
@@ -97,7 +97,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
 
     overrides = _table("law_params", data.get("law_params", {}))
     law_params = {}
-    for law_name, values in overrides.items():
+    for law_name in overrides:
         if law_name not in laws:
             raise ValidationError(f"law_params.{law_name}", law_name, "must be one of laws = " + ", ".join(laws))
     for law_name in laws:
@@ -126,7 +126,7 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
                 raise ValidationError(f"{where}.params.{key}", value, "a sweep must not repeat a value")
             sweep.append((key, tuple(values)))
         entry = GeneratorEntry(kind, label, tuple(sweep))
-        for combo in _combos(entry):   # every combination, checked whole (some rules span fields)
+        for combo in _combos(entry):  # every combination, checked whole (some rules span fields)
             make_params(kind, combo, f"{where}.params")
         generators.append(entry)
     labels = [g.label for g in generators]
@@ -176,14 +176,17 @@ def _combos(g: GeneratorEntry) -> list[dict[str, Any]]:
 
 # ------------------------------------------------------------------------------------------------- scenarios
 
+
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     """The TOML-shaped dict of a scenario (None values dropped), so `scenario_from_dict` rebuilds it."""
+
     def clean(v: Any) -> Any:
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items() if x is not None}
         if isinstance(v, (list, tuple)):
             return [clean(x) for x in v]
         return v
+
     return clean(dataclasses.asdict(s))
 
 
@@ -203,6 +206,7 @@ def apply_overrides(s: Scenario, sections: dict[str, dict[str, Any]], seed: int)
 
 # ------------------------------------------------------------------------------------------------- episodes
 
+
 def episode_id(config: dict[str, Any]) -> str:
     text = json.dumps(config, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -217,19 +221,34 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
             for level, sections in spec.levels.items():
                 for seed in spec.seeds:
                     for law in spec.laws:
-                        config = {"generator": g.label, "kind": g.kind, "gen": full, "swept": sorted(combo),
-                                  "level": level, "overrides": sections, "seed": seed, "law": law,
-                                  "law_params": spec.law_params[law]}
+                        config = {
+                            "generator": g.label,
+                            "kind": g.kind,
+                            "gen": full,
+                            "swept": sorted(combo),
+                            "level": level,
+                            "overrides": sections,
+                            "seed": seed,
+                            "law": law,
+                            "law_params": spec.law_params[law],
+                        }
                         config["id"] = episode_id(config)
                         out.append(config)
     if len({c["id"] for c in out}) != len(out):
-        raise ValidationError("generators", [g.label for g in spec.generators],
-                              "a sweep repeats a value: two episodes would have the same configuration")
+        raise ValidationError(
+            "generators",
+            [g.label for g in spec.generators],
+            "a sweep repeats a value: two episodes would have the same configuration",
+        )
     return out
 
 
 def build_scenario(config: dict[str, Any]) -> Scenario:
     """The scenario of one episode: generated from (kind, params, seed) only, then the level's overrides."""
-    s = generate(config["kind"], make_params(config["kind"], config["gen"]), config["seed"],
-                 name=f"{config['generator']}_{config['seed']}")
+    s = generate(
+        config["kind"],
+        make_params(config["kind"], config["gen"]),
+        config["seed"],
+        name=f"{config['generator']}_{config['seed']}",
+    )
     return apply_overrides(s, config["overrides"], config["seed"])

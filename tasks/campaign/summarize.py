@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from dataclasses import dataclass
+
 import numpy as np
 
 from uav_mj.stats import Interval, paired_bootstrap, wilson
@@ -16,14 +17,14 @@ RATES = ("success", "collision", "timeout", "safety_violated")
 
 @dataclass(frozen=True)
 class Group:
-    case: tuple[str, ...]           # generator, level, swept "key=value" strings
+    case: tuple[str, ...]  # generator, level, swept "key=value" strings
     law: str
     n: int
-    rates: dict[str, Interval]      # Wilson 95 %
-    clearance_m: tuple[float, float, float]   # 5th percentile, median, min of per-episode min clearance
-    path_excess_ratio: float        # mean over successful episodes
-    heading_effort: float           # mean
-    time_to_goal_s: float           # mean over successful episodes
+    rates: dict[str, Interval]  # Wilson 95 %
+    clearance_m: tuple[float, float, float]  # 5th percentile, median, min of per-episode min clearance
+    path_excess_ratio: float  # mean over successful episodes
+    heading_effort: float  # mean
+    time_to_goal_s: float  # mean over successful episodes
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class Paired:
     law: str
     reference: str
     n: int
-    success: Interval               # mean difference law - reference, paired bootstrap 95 %
+    success: Interval  # mean difference law - reference, paired bootstrap 95 %
     clearance_m: Interval
 
 
@@ -59,8 +60,10 @@ def cases(rows: list[dict[str, str]]) -> dict[tuple[str, ...], list[dict[str, st
     for r in rows:
         case = (r["generator"], r["level"], *(f"{k[4:]}={r[k]}" for k in keys if r.get(k, "") != ""))
         out[case].append(r)
+
     def natural(case: tuple[str, ...]) -> tuple:
         return tuple((0, _f(c.partition("=")[2]), c) if "=" in c else (1, 0.0, c) for c in case)
+
     return dict(sorted(out.items(), key=lambda kv: natural(kv[0])))
 
 
@@ -76,13 +79,20 @@ def summarize(rows: list[dict[str, str]]) -> tuple[list[Group], list[Paired]]:
             clearance = np.array([_f(r["min_clearance_m"]) for r in rs])
             clearance = clearance[np.isfinite(clearance)]
             ok = [r for r in rs if r["success"] == "true"]
-            groups.append(Group(
-                case, law, n, rates,
-                (float(np.percentile(clearance, 5)), float(np.median(clearance)), float(clearance.min()))
-                if clearance.size else (math.nan,) * 3,
-                float(np.mean([_f(r["path_excess_ratio"]) for r in ok])) if ok else math.nan,
-                float(np.mean([_f(r["heading_effort_rad2_s3"]) for r in rs])),
-                float(np.mean([_f(r["time_to_goal_s"]) for r in ok])) if ok else math.nan))
+            groups.append(
+                Group(
+                    case,
+                    law,
+                    n,
+                    rates,
+                    (float(np.percentile(clearance, 5)), float(np.median(clearance)), float(clearance.min()))
+                    if clearance.size
+                    else (math.nan,) * 3,
+                    float(np.mean([_f(r["path_excess_ratio"]) for r in ok])) if ok else math.nan,
+                    float(np.mean([_f(r["heading_effort_rad2_s3"]) for r in rs])),
+                    float(np.mean([_f(r["time_to_goal_s"]) for r in ok])) if ok else math.nan,
+                )
+            )
         laws = sorted(by_law, key=lambda name: (name != "expansion_rate", name))  # the paper's law first
         reference = laws[0]
         ref = {r["seed"]: r for r in by_law[reference]}
@@ -109,25 +119,54 @@ def _table(header: list[str], body: list[list[str]]) -> str:
 
 def render(summary: tuple[list[Group], list[Paired]], markdown: bool = False) -> str:
     groups, paired = summary
-    header = ["case", "law", "n", "success %", "collision %", "timeout %", "safety viol. %",
-              "clearance p5/med/min (m)", "path excess %", "effort (rad2/s3)", "time to goal (s)"]
-    body = [[" ".join(g.case), g.law, str(g.n), *(_iv(g.rates[k]) for k in RATES),
-             "/".join(f"{x:.1f}" for x in g.clearance_m), f"{100 * g.path_excess_ratio:.1f}",
-             f"{g.heading_effort:.3g}", f"{g.time_to_goal_s:.1f}"] for g in groups]
+    header = [
+        "case",
+        "law",
+        "n",
+        "success %",
+        "collision %",
+        "timeout %",
+        "safety viol. %",
+        "clearance p5/med/min (m)",
+        "path excess %",
+        "effort (rad2/s3)",
+        "time to goal (s)",
+    ]
+    body = [
+        [
+            " ".join(g.case),
+            g.law,
+            str(g.n),
+            *(_iv(g.rates[k]) for k in RATES),
+            "/".join(f"{x:.1f}" for x in g.clearance_m),
+            f"{100 * g.path_excess_ratio:.1f}",
+            f"{g.heading_effort:.3g}",
+            f"{g.time_to_goal_s:.1f}",
+        ]
+        for g in groups
+    ]
     pheader = ["case", "law - reference", "pairs", "success diff (mean [95% CI])", "clearance diff m"]
-    pbody = [[" ".join(p.case), f"{p.law} - {p.reference}", str(p.n), _iv(p.success, False),
-              _iv(p.clearance_m, False)] for p in paired]
+    pbody = [
+        [" ".join(p.case), f"{p.law} - {p.reference}", str(p.n), _iv(p.success, False), _iv(p.clearance_m, False)]
+        for p in paired
+    ]
     if markdown:
+
         def md(h: list[str], b: list[list[str]]) -> str:
-            return "\n".join(["| " + " | ".join(h) + " |", "|" + "---|" * len(h),
-                              *("| " + " | ".join(r) + " |" for r in b)])
+            return "\n".join(
+                ["| " + " | ".join(h) + " |", "|" + "---|" * len(h), *("| " + " | ".join(r) + " |" for r in b)]
+            )
+
         return md(header, body) + "\n\nPaired differences (same seeds, bootstrap 95 % CI):\n\n" + md(pheader, pbody)
-    return (_table(header, body) + "\n\nRates: % with 95 % Wilson interval. Paired differences on the same seeds "
-            "(paired bootstrap 95 % CI):\n" + _table(pheader, pbody))
+    return (
+        _table(header, body) + "\n\nRates: % with 95 % Wilson interval. Paired differences on the same seeds "
+        "(paired bootstrap 95 % CI):\n" + _table(pheader, pbody)
+    )
 
 
-def rate_series(rows: list[dict[str, str]], x_column: str, rate: str = "success",
-                where: dict[str, str] | None = None) -> dict[str, list[tuple[float, Interval]]]:
+def rate_series(
+    rows: list[dict[str, str]], x_column: str, rate: str = "success", where: dict[str, str] | None = None
+) -> dict[str, list[tuple[float, Interval]]]:
     """Per law: (x, Wilson interval of `rate`) over the values of `x_column`, for rows matching `where`."""
     sel = [r for r in rows if all(r.get(k) == v for k, v in (where or {}).items())]
     out: dict[str, dict[str, list[dict[str, str]]]] = defaultdict(lambda: defaultdict(list))

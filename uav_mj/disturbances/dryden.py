@@ -15,17 +15,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FT = 0.3048          # m
-KT = 0.514444        # m/s
-W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}   # wind at 20 ft by intensity level
-LOW_ALTITUDE_MAX_M = 1000.0 * FT                              # the low-altitude model holds below 1000 ft
+FT = 0.3048  # m
+KT = 0.514444  # m/s
+W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}  # wind at 20 ft by intensity level
+LOW_ALTITUDE_MAX_M = 1000.0 * FT  # the low-altitude model holds below 1000 ft
 
 
 @dataclass(frozen=True)
 class DrydenParams:
-    sigma_u: float   # m/s, longitudinal (along the air velocity)
-    sigma_v: float   # m/s, lateral
-    sigma_w: float   # m/s, vertical (generated and recorded; the planar vehicle does not feel it)
+    sigma_u: float  # m/s, longitudinal (along the air velocity)
+    sigma_v: float  # m/s, lateral
+    sigma_w: float  # m/s, vertical (generated and recorded; the planar vehicle does not feel it)
     length_u: float  # m
     length_v: float  # m
     length_w: float  # m
@@ -120,7 +120,7 @@ class Dryden:
         xu = float(self._xu)
         v1, v2 = (float(x) for x in self._xv)
         w1, w2 = (float(x) for x in self._xw)
-        su, sv1, sv2, sw1, sw2 = [], [], [], [], []   # the state at each sample, component by component
+        su, sv1, sv2, sw1, sw2 = [], [], [], [], []  # the state at each sample, component by component
         for eu, ev1, ev2, ew1, ew2 in zip(nu, nv1, nv2, nw1, nw2):
             su.append(xu), sv1.append(v1), sv2.append(v2), sw1.append(w1), sw2.append(w2)
             xu = au * xu + eu

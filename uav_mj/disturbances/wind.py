@@ -8,7 +8,7 @@ are along and across the air velocity (the body x axis), so every law meets the 
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -33,7 +33,7 @@ _SHAPES = ("one_minus_cos", "step", "ramp")
 
 def _gust_factor(shape: np.ndarray, x: np.ndarray) -> np.ndarray:
     """The gust profile in [0, 1] at x = (t - start) / duration, per shape code (an index into _SHAPES)."""
-    x = np.clip(x, -1.0, 2.0)   # the profiles are flat outside [0, 1]; a gust that never starts has x = -inf
+    x = np.clip(x, -1.0, 2.0)  # the profiles are flat outside [0, 1]; a gust that never starts has x = -inf
     pulse = np.where(x <= 1.0, 0.5 * (1.0 - np.cos(2.0 * np.pi * x)), 0.0)
     f = np.where(shape == 0, pulse, np.where(shape == 1, np.where(x < 1.0, 1.0, 0.0), np.minimum(x, 1.0)))
     return np.where(x < 0.0, 0.0, f)
@@ -41,8 +41,9 @@ def _gust_factor(shape: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def gust_velocity(gust: Gust, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gust velocity (m/s, world) at time t: 1-cos pulse peaking mid-way, rectangular step, or ramp then hold."""
-    f = _gust_factor(np.asarray(_SHAPES.index(gust.shape)), (np.asarray(t, dtype=float) - gust.start_s)
-                     / gust.duration_s)
+    f = _gust_factor(
+        np.asarray(_SHAPES.index(gust.shape)), (np.asarray(t, dtype=float) - gust.start_s) / gust.duration_s
+    )
     return f * gust.amplitude[0], f * gust.amplitude[1]
 
 
@@ -54,13 +55,15 @@ class WindField:
     counts (they may start at different times), passed to `velocity`.
     """
 
-    def __init__(self, winds: Sequence[Wind], airspeeds: Sequence[float], control_period_s: float,
-                 seeds: Sequence[int]) -> None:
+    def __init__(
+        self, winds: Sequence[Wind], airspeeds: Sequence[float], control_period_s: float, seeds: Sequence[int]
+    ) -> None:
         m = len(winds)
         self._mean = np.array([w.mean for w in winds], dtype=float).reshape(m, 2)
         self._sheared = np.array([w.shear_per_s is not None for w in winds], dtype=bool)
-        self._shear = np.array([w.shear_per_s if w.shear_per_s is not None else ((0.0, 0.0), (0.0, 0.0))
-                                for w in winds], dtype=float).reshape(m, 2, 2)
+        self._shear = np.array(
+            [w.shear_per_s if w.shear_per_s is not None else ((0.0, 0.0), (0.0, 0.0)) for w in winds], dtype=float
+        ).reshape(m, 2, 2)
         # Gusts padded to the most any lane has: a padded gust never starts (start inf) and has no amplitude.
         g = max((len(w.gusts) for w in winds), default=0)
         self._gust_start = np.full((m, g), np.inf)
@@ -87,15 +90,27 @@ class WindField:
 
     def reset(self, seeds: Sequence[int]) -> None:
         m = len(self._turbulence)
-        self._dryden = [None if p is None else Dryden(p, ds, stream(seed, "turbulence"))
-                        for p, ds, seed in zip(self._turbulence, self._ds, seeds)]
-        self._u, self._v = np.zeros((m, _BLOCK)), np.zeros((m, _BLOCK))   # each lane's current samples
-        self._k0 = np.full(m, -_BLOCK)   # each lane's step at its block's start (none drawn yet)
+        self._dryden = [
+            None if p is None else Dryden(p, ds, stream(seed, "turbulence"))
+            for p, ds, seed in zip(self._turbulence, self._ds, seeds)
+        ]
+        self._u, self._v = np.zeros((m, _BLOCK)), np.zeros((m, _BLOCK))  # each lane's current samples
+        self._k0 = np.full(m, -_BLOCK)  # each lane's step at its block's start (none drawn yet)
         self._turbulent = any(d is not None for d in self._dryden)
         self._changed()
 
-    _LANE_FIELDS = ("_mean", "_sheared", "_shear", "_gust_start", "_gust_duration", "_gust_amplitude",
-                    "_gust_shape", "_u", "_v", "_k0")
+    _LANE_FIELDS = (
+        "_mean",
+        "_sheared",
+        "_shear",
+        "_gust_start",
+        "_gust_duration",
+        "_gust_amplitude",
+        "_gust_shape",
+        "_u",
+        "_v",
+        "_k0",
+    )
 
     def select(self, rows: np.ndarray) -> None:
         for name in self._LANE_FIELDS:
@@ -124,8 +139,9 @@ class WindField:
         self._turbulent = self._turbulent or other._turbulent
         self._changed()
 
-    def velocity(self, k: np.ndarray, t: np.ndarray, position: np.ndarray, cos_heading: np.ndarray,
-                 sin_heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def velocity(
+        self, k: np.ndarray, t: np.ndarray, position: np.ndarray, cos_heading: np.ndarray, sin_heading: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World-frame horizontal wind (m/s), (M,) each, at the lanes' control steps k (M,) (each only grows),
         times t (M,), positions (M, 2), for UAVs whose headings have these cosines and sines (turbulence is along
         and across the heading; the caller has them for the body frame too)."""
@@ -138,7 +154,7 @@ class WindField:
         # A gust that is not blowing adds 0 (no bit changes): gusts are computed only while one may blow.
         if self._gust_start.shape[1] and t.max() >= self._gusts_from and t.min() <= self._gusts_to:
             f = _gust_factor(self._gust_shape, (t[:, None] - self._gust_start) / self._gust_duration)
-            for j in range(f.shape[1]):   # in the scenario's order, as the gusts are listed
+            for j in range(f.shape[1]):  # in the scenario's order, as the gusts are listed
                 wx, wy = wx + f[:, j] * self._gust_amplitude[:, j, 0], wy + f[:, j] * self._gust_amplitude[:, j, 1]
         if self._turbulent:
             if k.max() >= self._due:
@@ -150,9 +166,9 @@ class WindField:
         return wx, wy
 
     def _next_blocks(self, k: np.ndarray) -> None:
-        for lane in np.flatnonzero(k - self._k0 >= _BLOCK):   # the lanes whose block is used up
+        for lane in np.flatnonzero(k - self._k0 >= _BLOCK):  # the lanes whose block is used up
             dryden = self._dryden[lane]
-            if dryden is None:            # no turbulence: zeros, whatever the step
+            if dryden is None:  # no turbulence: zeros, whatever the step
                 self._k0[lane] = k[lane]
                 continue
             while k[lane] - self._k0[lane] >= _BLOCK:

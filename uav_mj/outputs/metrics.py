@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -47,9 +47,9 @@ class Perception:
 @dataclass(frozen=True)
 class ObstacleMetrics:
     name: str
-    min_distance_m: float   # centre to centre, as the paper's "minimum distance"
+    min_distance_m: float  # centre to centre, as the paper's "minimum distance"
     min_clearance_m: float  # UAV centre to the obstacle surface: min_distance_m - radius
-    passed_on: str          # "left"/"right": the obstacle's side of the UAV's relative track at closest approach
+    passed_on: str  # "left"/"right": the obstacle's side of the UAV's relative track at closest approach
     perception: Perception
 
 
@@ -58,15 +58,15 @@ class VehicleMetrics:
     """The fixed wing's roll over the episode (docs/fixed_wing.md); None for the unicycle, which does not bank."""
 
     model: str
-    max_bank_deg: float                  # the bank limit in force
+    max_bank_deg: float  # the bank limit in force
     roll_time_constant_s: float
-    max_roll_rate_deg_s: float           # the roll-rate limit in force
-    peak_bank_deg: float                 # max |achieved bank|
-    peak_bank_command_deg: float         # max |bank command|
-    peak_roll_rate_deg_s: float          # max |roll rate|
-    peak_turn_rate_deg_s: float          # max |turn rate|
-    time_at_bank_limit_s: float          # time with the bank command saturated (|command| within 1e-6 of the limit)
-    bank_tracking_rms_deg: float         # RMS of (bank command - achieved bank): the roll response's lag
+    max_roll_rate_deg_s: float  # the roll-rate limit in force
+    peak_bank_deg: float  # max |achieved bank|
+    peak_bank_command_deg: float  # max |bank command|
+    peak_roll_rate_deg_s: float  # max |roll rate|
+    peak_turn_rate_deg_s: float  # max |turn rate|
+    time_at_bank_limit_s: float  # time with the bank command saturated (|command| within 1e-6 of the limit)
+    bank_tracking_rms_deg: float  # RMS of (bank command - achieved bank): the roll response's lag
 
 
 @dataclass(frozen=True)
@@ -75,20 +75,20 @@ class EpisodeMetrics:
     time_s: float
     path_length_m: float
     max_heading_deviation_deg: float  # from the start-to-goal bearing
-    safety_violated: bool             # some clearance < the UAV's safety radius
-    heading_effort_rad2_s3: float     # integral of applied psi_ddot^2 dt
+    safety_violated: bool  # some clearance < the UAV's safety radius
+    heading_effort_rad2_s3: float  # integral of applied psi_ddot^2 dt
     obstacles: tuple[ObstacleMetrics, ...]
-    min_ttc_s: float | None           # min over steps and obstacles of gap to contact / closing speed (closing only)
-    min_tau_s: float | None           # min of the camera's theta / theta_dot (visible, expanding)
-    near_miss_threshold_m: float      # surface clearance below which an approach is a near miss
-    near_misses: int                  # approaches below the threshold (per obstacle, not those ending in collision)
-    near_miss_time_s: float           # time with some obstacle below the threshold
-    mean_curvature_per_m: float       # total absolute turning of the track / path length
-    max_curvature_per_m: float        # largest turning per unit length between two consecutive chords
-    jerk_effort_rad2_s5: float        # integral of psi_dddot^2 dt (finite differences of the applied psi_ddot)
-    time_at_limit_s: float            # time commanding at the actuator limit (|applied| = max_yaw_accel)
-    law_time_per_decision_s: float | None   # wall time of the law per control step (measured, not reproducible)
-    vehicle: VehicleMetrics | None = None   # the fixed wing's roll (None: the unicycle)
+    min_ttc_s: float | None  # min over steps and obstacles of gap to contact / closing speed (closing only)
+    min_tau_s: float | None  # min of the camera's theta / theta_dot (visible, expanding)
+    near_miss_threshold_m: float  # surface clearance below which an approach is a near miss
+    near_misses: int  # approaches below the threshold (per obstacle, not those ending in collision)
+    near_miss_time_s: float  # time with some obstacle below the threshold
+    mean_curvature_per_m: float  # total absolute turning of the track / path length
+    max_curvature_per_m: float  # largest turning per unit length between two consecutive chords
+    jerk_effort_rad2_s5: float  # integral of psi_dddot^2 dt (finite differences of the applied psi_ddot)
+    time_at_limit_s: float  # time commanding at the actuator limit (|applied| = max_yaw_accel)
+    law_time_per_decision_s: float | None  # wall time of the law per control step (measured, not reproducible)
+    vehicle: VehicleMetrics | None = None  # the fixed wing's roll (None: the unicycle)
 
     @property
     def min_clearance_m(self) -> float:
@@ -97,8 +97,9 @@ class EpisodeMetrics:
 
 
 def perception(record: EpisodeRecord, i: int) -> Perception:
-    rows, v = record.entries(i, ("visible", "width", "true_width", "bearing", "true_bearing", "width_rate",
-                                 "true_width_rate"))
+    rows, v = record.entries(
+        i, ("visible", "width", "true_width", "bearing", "true_bearing", "width_rate", "true_width_rate")
+    )
     seen = record.sensed[rows] & v["visible"]
     n = int(seen.sum())
     if n == 0:
@@ -106,12 +107,19 @@ def perception(record: EpisodeRecord, i: int) -> Perception:
     width = np.degrees(v["width"][seen] - v["true_width"][seen])
     bearing = np.degrees(wrap_angle(v["bearing"][seen] - v["true_bearing"][seen]))
     rate = np.degrees(v["width_rate"][seen] - v["true_width_rate"][seen])
-    return Perception(n, float(width.mean()), float(width.std()), float(bearing.mean()), float(bearing.std()),
-                      float(np.sqrt(np.mean(rate ** 2))))
+    return Perception(
+        n,
+        float(width.mean()),
+        float(width.std()),
+        float(bearing.mean()),
+        float(bearing.std()),
+        float(np.sqrt(np.mean(rate**2))),
+    )
 
 
-def time_to_collision(rel: np.ndarray, xy: np.ndarray, time: np.ndarray, centres: np.ndarray,
-                      contact: np.ndarray) -> np.ndarray:
+def time_to_collision(
+    rel: np.ndarray, xy: np.ndarray, time: np.ndarray, centres: np.ndarray, contact: np.ndarray
+) -> np.ndarray:
     """(R-1, N) s over R consecutive rows: at each step, the gap to contact |x_uav - x_i| - (r_i + r_uav) over the
     closing speed along the line of centres (the step's chord velocity relative to the obstacle's), where closing;
     inf elsewhere, 0 once in contact. rel (R, N, 2): the UAV seen from each centre (xy - centres); xy (R, 2);
@@ -138,18 +146,18 @@ GEOMETRY_CHUNK = 1 << 18
 # A path longer than one such pass is cut into blocks of this many rows, and each block looks only at the obstacles
 # that may matter there (`path_geometry`).
 PRUNED_ROWS = 128
-SAMPLE_ROWS = 16        # the closest approach's upper bound comes from every this-many-th row
-_PRUNE_MARGIN_M = 1.0   # every bound is loosened by this much: far more than any rounding in it
+SAMPLE_ROWS = 16  # the closest approach's upper bound comes from every this-many-th row
+_PRUNE_MARGIN_M = 1.0  # every bound is loosened by this much: far more than any rounding in it
 
 
 @dataclass(frozen=True)
 class PathGeometry:
-    min_distance: np.ndarray   # (N,) m, exact on each step's chord
-    closest: np.ndarray        # (N,) the row of each obstacle's closest sampled approach (the first, on ties)
+    min_distance: np.ndarray  # (N,) m, exact on each step's chord
+    closest: np.ndarray  # (N,) the row of each obstacle's closest sampled approach (the first, on ties)
     min_ttc: float | None
     near_misses: int
     near_miss_time_s: float
-    nearest: np.ndarray | None   # (T,) m: each row's clearance to the nearest surface (`nearest=True`), inf without
+    nearest: np.ndarray | None  # (T,) m: each row's clearance to the nearest surface (`nearest=True`), inf without
 
 
 def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -184,8 +192,15 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
     start = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
     velocity = np.array([o.velocity for o in s.obstacles], dtype=float).reshape(-1, 2)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
-    state = dict(min_distance=np.full(n, np.inf), best=np.full(n, np.inf), closest=np.zeros(n, dtype=int),
-                 min_ttc=np.inf, misses=0, below_rows=0, previous=np.zeros(n, dtype=bool))
+    state = dict(
+        min_distance=np.full(n, np.inf),
+        best=np.full(n, np.inf),
+        closest=np.zeros(n, dtype=int),
+        min_ttc=np.inf,
+        misses=0,
+        below_rows=0,
+        previous=np.zeros(n, dtype=bool),
+    )
     out_nearest = np.full(t, np.inf) if nearest else None
     if t == 1 or t * n <= GEOMETRY_CHUNK:
         step = max(1, GEOMETRY_CHUNK // max(n, 1))
@@ -196,13 +211,13 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
         sample = np.unique(np.append(np.arange(0, t, SAMPLE_ROWS), t - 1))
         upper, per = np.full(n, np.inf), max(1, GEOMETRY_CHUNK // n)
         for j in range(0, len(sample), per):
-            rows = sample[j:j + per]
+            rows = sample[j : j + per]
             rel = xy[rows, None, :] - record.centres_at(rows)
             upper = np.minimum(upper, np.hypot(rel[..., 0], rel[..., 1]).min(axis=0))
         later = []
         for a in range(0, t, PRUNED_ROWS):
             e = min(a + PRUNED_ROWS, t)
-            rows = slice(a, min(e + 1, t))                 # the block's points and the chords that start there
+            rows = slice(a, min(e + 1, t))  # the block's points and the chords that start there
             moved = speed * (time[rows][-1] - time[a])
             at_a = start + velocity * time[a]
             # <= |x_uav - x_i| at every row of the block and on its chords
@@ -210,10 +225,13 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
             wanted = (bound <= upper + _PRUNE_MARGIN_M) | (bound - radii < near_miss_m + _PRUNE_MARGIN_M)
             chords = np.diff(xy[rows], axis=0)
             length = np.hypot(chords[:, 0], chords[:, 1])
-            if nearest:   # the nearest surface at any row of the block is no farther than this
+            if nearest:  # the nearest surface at any row of the block is no farther than this
                 rel = xy[a] - at_a
-                reach = float(np.min(np.hypot(rel[:, 0], rel[:, 1]) - radii)) + float(length.sum()) + \
-                    float(moved.max(initial=0.0))
+                reach = (
+                    float(np.min(np.hypot(rel[:, 0], rel[:, 1]) - radii))
+                    + float(length.sum())
+                    + float(moved.max(initial=0.0))
+                )
                 wanted |= bound - radii <= reach + _PRUNE_MARGIN_M
             chosen = np.flatnonzero(wanted)
             _block(record, a, e, chosen, contact, radii, near_miss_m, state, out_nearest)
@@ -227,10 +245,16 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
             if may.any():
                 _ttc_block(record, a, e, np.flatnonzero(may), contact, state)
     if record.outcome == "collision" and n:
-        state["misses"] -= int(state["previous"].any())   # the final approach hit
+        state["misses"] -= int(state["previous"].any())  # the final approach hit
     min_ttc = state["min_ttc"]
-    return PathGeometry(state["min_distance"], state["closest"], None if math.isinf(min_ttc) else min_ttc,
-                        state["misses"], float(state["below_rows"] * s.sim.control_period_s), out_nearest)
+    return PathGeometry(
+        state["min_distance"],
+        state["closest"],
+        None if math.isinf(min_ttc) else min_ttc,
+        state["misses"],
+        float(state["below_rows"] * s.sim.control_period_s),
+        out_nearest,
+    )
 
 
 def _ttc_block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray, contact: np.ndarray, state: dict) -> None:
@@ -245,8 +269,17 @@ def _ttc_block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray, contac
         state["min_ttc"] = min(state["min_ttc"], float(ttc.min()))
 
 
-def _block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray | None, contact: np.ndarray,
-           radii: np.ndarray, near_miss_m: float, state: dict, nearest: np.ndarray | None) -> None:
+def _block(
+    record: EpisodeRecord,
+    a: int,
+    e: int,
+    chosen: np.ndarray | None,
+    contact: np.ndarray,
+    radii: np.ndarray,
+    near_miss_m: float,
+    state: dict,
+    nearest: np.ndarray | None,
+) -> None:
     """Rows a..e-1 (and the chords from them) of the obstacles `chosen` (None: all): the only ones that may change
     a result there."""
     t = len(record.time)
@@ -255,18 +288,18 @@ def _block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray | None, con
     chosen = np.arange(len(radii)) if every else chosen
     m = len(chosen)
     centres = record.centres_at(rows, slice(None) if every else chosen)
-    rel = record.xy[rows, None, :] - centres          # (R, m, 2): the UAV seen from each centre
+    rel = record.xy[rows, None, :] - centres  # (R, m, 2): the UAV seen from each centre
     if t == 1:
         state["min_distance"][chosen] = np.hypot(rel[0, :, 0], rel[0, :, 1])
     elif len(rel) > 1:
-        state["min_distance"][chosen] = np.minimum(state["min_distance"][chosen],
-                                                   relative_segment_distance(rel[:-1], rel[1:]).min(axis=0))
-        ttc = time_to_collision(rel, record.xy[rows], record.time[rows], centres,
-                                contact if every else contact[chosen])
+        state["min_distance"][chosen] = np.minimum(
+            state["min_distance"][chosen], relative_segment_distance(rel[:-1], rel[1:]).min(axis=0)
+        )
+        ttc = time_to_collision(rel, record.xy[rows], record.time[rows], centres, contact if every else contact[chosen])
         ttc = ttc[np.isfinite(ttc)]
         if ttc.size:
             state["min_ttc"] = min(state["min_ttc"], float(ttc.min()))
-    points = np.hypot(rel[: e - a, :, 0], rel[: e - a, :, 1])   # (e - a, m)
+    points = np.hypot(rel[: e - a, :, 0], rel[: e - a, :, 1])  # (e - a, m)
     if m:
         k = points.argmin(axis=0)
         d = points[k, np.arange(m)]
@@ -278,8 +311,8 @@ def _block(record: EpisodeRecord, a: int, e: int, chosen: np.ndarray | None, con
     previous = state["previous"]
     state["misses"] += int((below & ~np.vstack([previous[chosen][None], below[:-1]])).sum())
     some = below.any(axis=1)
-    state["below_rows"] += int(some[: (e - a) - (e == t)].sum())   # the last row has no step after it
-    previous[:] = False                                   # an obstacle not chosen is not below the threshold here
+    state["below_rows"] += int(some[: (e - a) - (e == t)].sum())  # the last row has no step after it
+    previous[:] = False  # an obstacle not chosen is not below the threshold here
     previous[chosen] = below[-1]
     if nearest is not None and m:
         nearest[a:e] = clearance.min(axis=1)
@@ -297,7 +330,7 @@ def _sides(record: EpisodeRecord, closest: np.ndarray) -> list[str]:
     if not n:
         return []
 
-    def rel(rows: np.ndarray) -> np.ndarray:   # (N, 2): the UAV seen from obstacle i at row rows[i]
+    def rel(rows: np.ndarray) -> np.ndarray:  # (N, 2): the UAV seen from obstacle i at row rows[i]
         start = np.array([o.position for o in record.scenario.obstacles], dtype=float)
         velocity = np.array([o.velocity for o in record.scenario.obstacles], dtype=float)
         return record.xy[rows] - (start + velocity * record.time[rows][:, None])
@@ -332,13 +365,19 @@ def vehicle_metrics(record: EpisodeRecord) -> VehicleMetrics | None:
         return float(np.degrees(np.max(np.abs(v)))) if len(v) else 0.0
 
     return VehicleMetrics(
-        model=u.model, max_bank_deg=u.bank_limit_deg, roll_time_constant_s=u.roll_time_constant,
-        max_roll_rate_deg_s=u.roll_rate_limit_deg_s, peak_bank_deg=peak(record.bank),
-        peak_bank_command_deg=peak(record.bank_command), peak_roll_rate_deg_s=peak(record.roll_rate),
+        model=u.model,
+        max_bank_deg=u.bank_limit_deg,
+        roll_time_constant_s=u.roll_time_constant,
+        max_roll_rate_deg_s=u.roll_rate_limit_deg_s,
+        peak_bank_deg=peak(record.bank),
+        peak_bank_command_deg=peak(record.bank_command),
+        peak_roll_rate_deg_s=peak(record.roll_rate),
         peak_turn_rate_deg_s=peak(record.turn_rate),
         time_at_bank_limit_s=float(np.sum(np.abs(record.bank_command[:-1]) >= limit - 1e-6) * dt),
         bank_tracking_rms_deg=float(np.degrees(np.sqrt(np.mean((record.bank_command - record.bank) ** 2))))
-        if len(record.bank) else 0.0)
+        if len(record.bank)
+        else 0.0,
+    )
 
 
 def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> EpisodeMetrics:
@@ -362,16 +401,22 @@ def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> Episode
         max_heading_deviation_deg=float(np.degrees(deviation.max())),
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
-        obstacles=tuple(ObstacleMetrics(o.name, float(d), float(c), side, perception(record, i))
-                        for i, (o, d, c, side) in enumerate(zip(s.obstacles, path.min_distance, clearance, sides))),
-        min_ttc_s=path.min_ttc, min_tau_s=_finite_min(np.concatenate([np.zeros(0), *tau])),
+        obstacles=tuple(
+            ObstacleMetrics(o.name, float(d), float(c), side, perception(record, i))
+            for i, (o, d, c, side) in enumerate(zip(s.obstacles, path.min_distance, clearance, sides))
+        ),
+        min_ttc_s=path.min_ttc,
+        min_tau_s=_finite_min(np.concatenate([np.zeros(0), *tau])),
         near_miss_threshold_m=float(near_miss_m),
-        near_misses=path.near_misses, near_miss_time_s=path.near_miss_time_s, mean_curvature_per_m=mean_k,
+        near_misses=path.near_misses,
+        near_miss_time_s=path.near_miss_time_s,
+        mean_curvature_per_m=mean_k,
         max_curvature_per_m=max_k,
         jerk_effort_rad2_s5=float(np.sum((np.diff(applied) / dt) ** 2) * dt),
         time_at_limit_s=float(np.sum(np.abs(applied) >= s.actuator.max_yaw_accel) * dt),
-        law_time_per_decision_s=(record.law_wall_s / decisions
-                                 if decisions > 0 and math.isfinite(record.law_wall_s) else None),
+        law_time_per_decision_s=(
+            record.law_wall_s / decisions if decisions > 0 and math.isfinite(record.law_wall_s) else None
+        ),
         vehicle=vehicle_metrics(record),
     )
 

@@ -17,18 +17,42 @@ from the path and the scenario, exactly, for every obstacle.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
 from uav_mj.geometry import positions_at
 from uav_mj.scenario import Scenario
 
-_PER_STEP = ("time", "heading", "turn_rate", "commanded", "applied", "achieved", "damping_term", "goal_term",
-             "wind_east", "wind_north", "sensed", "bank", "bank_command", "roll_rate", "turn_rate_command")
-_PER_OBSTACLE = ("visible", "bearing", "width", "width_rate", "obstacle_terms",
-                 "true_distance", "true_bearing", "true_width", "true_width_rate")
+_PER_STEP = (
+    "time",
+    "heading",
+    "turn_rate",
+    "commanded",
+    "applied",
+    "achieved",
+    "damping_term",
+    "goal_term",
+    "wind_east",
+    "wind_north",
+    "sensed",
+    "bank",
+    "bank_command",
+    "roll_rate",
+    "turn_rate_command",
+)
+_PER_OBSTACLE = (
+    "visible",
+    "bearing",
+    "width",
+    "width_rate",
+    "obstacle_terms",
+    "true_distance",
+    "true_bearing",
+    "true_width",
+    "true_width_rate",
+)
 _TRUTH = ("true_distance", "true_bearing", "true_width", "true_width_rate")
 # A world of more obstacles than this stores its per-obstacle series sparsely (the module's docstring).
 SPARSE_OBSTACLES = 100
@@ -100,12 +124,12 @@ class _SparseStore:
         self.slot = np.zeros(0, dtype=np.int32)
         self.values = {f: np.zeros(0, dtype=bool if f == "visible" else float) for f in _PER_OBSTACLE}
         self.pending: tuple[int, dict[str, np.ndarray], np.ndarray] | None = None
-        self.terms_rows: list[int] = []   # rows whose command came with steering terms (their default term is 0)
+        self.terms_rows: list[int] = []  # rows whose command came with steering terms (their default term is 0)
 
     def state(self, row: int, fields: dict[str, np.ndarray]) -> None:
         matters = (fields["true_distance"] <= self.range) | fields["visible"]
         for f in ("bearing", "width", "width_rate"):
-            matters |= fields[f] != 0.0   # NaN too: an entry that is not its default is stored
+            matters |= fields[f] != 0.0  # NaN too: an entry that is not its default is stored
         self.pending = (row, fields, matters)
 
     def commit(self, terms: np.ndarray | None) -> None:
@@ -120,14 +144,14 @@ class _SparseStore:
         end = self.size + len(slots)
         if end > self.capacity:
             self._grow(end)
-        self.rows[self.size:end] = row
-        self.slot[self.size:end] = slots
+        self.rows[self.size : end] = row
+        self.slot[self.size : end] = slots
         for f in _PER_OBSTACLE:
             a = self.values[f]
             if f == "obstacle_terms":
-                a[self.size:end] = np.nan if terms is None else terms[slots]
+                a[self.size : end] = np.nan if terms is None else terms[slots]
             else:
-                a[self.size:end] = fields[f][slots]
+                a[self.size : end] = fields[f][slots]
         self.size = end
 
     def _grow(self, need: int) -> None:
@@ -147,7 +171,7 @@ class _SparseStore:
             return np.zeros(t, dtype=bool)
         if f in _TRUTH:
             return np.full(t, np.nan)
-        if f == "obstacle_terms":   # 0 where a law gave terms, NaN where no command followed or an agent steered
+        if f == "obstacle_terms":  # 0 where a law gave terms, NaN where no command followed or an agent steered
             fill = np.full(t, np.nan)
             fill[[k for k in self.terms_rows if k < t]] = 0.0
             return fill
@@ -157,15 +181,16 @@ class _SparseStore:
         """The record's per-obstacle fields over its t rows."""
         self.commit(None)
         slot = self.slot[: self.size]
-        order = np.argsort(slot, kind="stable")   # obstacle by obstacle, rows ascending (they came in row order)
+        order = np.argsort(slot, kind="stable")  # obstacle by obstacle, rows ascending (they came in row order)
         rows = self.rows[: self.size][order]
         ptr = np.concatenate([[0], np.cumsum(np.bincount(slot, minlength=self.n))]).astype(np.int64)
-        return {f: ObstacleSeries(rows, ptr, self.values[f][: self.size][order], self._fill(f, t))
-                for f in _PER_OBSTACLE}
+        return {
+            f: ObstacleSeries(rows, ptr, self.values[f][: self.size][order], self._fill(f, t)) for f in _PER_OBSTACLE
+        }
 
     def row(self, k: int, f: str) -> np.ndarray:
         """Row k of field f, (n,) (what a live viewer reads as the episode grows)."""
-        if self.pending is not None and self.pending[0] == k:   # its command (and its terms) is still to come
+        if self.pending is not None and self.pending[0] == k:  # its command (and its terms) is still to come
             values, matters = self.pending[1], self.pending[2]
             if f == "obstacle_terms":
                 return np.full(self.n, np.nan)
@@ -181,37 +206,37 @@ class _SparseStore:
 class EpisodeRecord:
     scenario: Scenario
     outcome: str
-    error: str | None            # the physics error message when outcome is physics_error
-    time: np.ndarray             # (T,) s
-    xy: np.ndarray               # (T, 2) m
-    heading: np.ndarray          # (T,) rad (wrapped)
-    turn_rate: np.ndarray        # (T,) rad/s
-    commanded: np.ndarray        # (T,) rad/s^2
-    applied: np.ndarray          # (T,) rad/s^2, after the actuator limit
-    achieved: np.ndarray         # (T,) rad/s^2, mean psi_ddot flown over the step (after lag, delay, turn limit)
-    damping_term: np.ndarray     # (T,) rad/s^2 (NaN when the agent is not a potential-field law)
-    goal_term: np.ndarray        # (T,) rad/s^2
+    error: str | None  # the physics error message when outcome is physics_error
+    time: np.ndarray  # (T,) s
+    xy: np.ndarray  # (T, 2) m
+    heading: np.ndarray  # (T,) rad (wrapped)
+    turn_rate: np.ndarray  # (T,) rad/s
+    commanded: np.ndarray  # (T,) rad/s^2
+    applied: np.ndarray  # (T,) rad/s^2, after the actuator limit
+    achieved: np.ndarray  # (T,) rad/s^2, mean psi_ddot flown over the step (after lag, delay, turn limit)
+    damping_term: np.ndarray  # (T,) rad/s^2 (NaN when the agent is not a potential-field law)
+    goal_term: np.ndarray  # (T,) rad/s^2
     # Per-obstacle fields, (T, N): numpy arrays, or ObstacleSeries in a big world (the module's docstring).
-    obstacle_terms: np.ndarray   # (T, N) rad/s^2
-    visible: np.ndarray          # (T, N) bool
-    bearing: np.ndarray          # (T, N) rad, measured
-    width: np.ndarray            # (T, N) rad, measured
-    width_rate: np.ndarray       # (T, N) rad/s, estimated
-    true_distance: np.ndarray    # (T, N) m
-    true_bearing: np.ndarray     # (T, N) rad
-    true_width: np.ndarray       # (T, N) rad
+    obstacle_terms: np.ndarray  # (T, N) rad/s^2
+    visible: np.ndarray  # (T, N) bool
+    bearing: np.ndarray  # (T, N) rad, measured
+    width: np.ndarray  # (T, N) rad, measured
+    width_rate: np.ndarray  # (T, N) rad/s, estimated
+    true_distance: np.ndarray  # (T, N) m
+    true_bearing: np.ndarray  # (T, N) rad
+    true_width: np.ndarray  # (T, N) rad
     true_width_rate: np.ndarray  # (T, N) rad/s
-    wind_east: np.ndarray        # (T,) m/s, world-frame wind applied over the step from row k on
-    wind_north: np.ndarray       # (T,) m/s
-    sensed: np.ndarray           # (T,) bool: a new camera frame was taken at this row (else the last one is held)
+    wind_east: np.ndarray  # (T,) m/s, world-frame wind applied over the step from row k on
+    wind_north: np.ndarray  # (T,) m/s
+    sensed: np.ndarray  # (T,) bool: a new camera frame was taken at this row (else the last one is held)
     # The fixed wing's roll (uav.model = fixed_wing; NaN for the unicycle, which does not bank). Positive bank: left
     # wing down, into a counter-clockwise turn (psi_dot > 0).
-    bank: np.ndarray             # (T,) rad, achieved bank phi
-    bank_command: np.ndarray     # (T,) rad, the inner loop's bank command atan(V psi_dot_d / g)
-    roll_rate: np.ndarray        # (T,) rad/s, phi_dot
+    bank: np.ndarray  # (T,) rad, achieved bank phi
+    bank_command: np.ndarray  # (T,) rad, the inner loop's bank command atan(V psi_dot_d / g)
+    roll_rate: np.ndarray  # (T,) rad/s, phi_dot
     turn_rate_command: np.ndarray  # (T,) rad/s, the turn-rate command psi_dot_d (the integral of the applied psi_ddot)
-    camera_time: np.ndarray      # (K,) s: times of the rendered camera's panoramas (empty for the geometric camera)
-    camera: np.ndarray           # (K, H, W) uint8 segmentation panoramas: 0 background, obstacle i -> i + 1
+    camera_time: np.ndarray  # (K,) s: times of the rendered camera's panoramas (empty for the geometric camera)
+    camera: np.ndarray  # (K, H, W) uint8 segmentation panoramas: 0 background, obstacle i -> i + 1
     # Wall time spent in the law over the episode (s; NaN when an outside agent steered): measured, so it differs
     # from run to run and is no part of the record's identity (equality ignores it).
     law_wall_s: float = field(default=math.nan, compare=False)
@@ -247,20 +272,20 @@ class EpisodeRecord:
         return np.arange(len(self.time)), {f: getattr(self, f)[:, i] for f in fields}
 
 
-BLOCK_STEPS = 2048   # most rows per buffer block: memory follows the steps flown, not the time limit
-BLOCK_BYTES = 4 << 20   # a block holds fewer rows when many lanes make its rows large (allocation stays cheap)
-EXTEND_ROWS = 64        # most rows of the block added when episodes join (they may join again soon)
+BLOCK_STEPS = 2048  # most rows per buffer block: memory follows the steps flown, not the time limit
+BLOCK_BYTES = 4 << 20  # a block holds fewer rows when many lanes make its rows large (allocation stays cheap)
+EXTEND_ROWS = 64  # most rows of the block added when episodes join (they may join again soon)
 
 
 @dataclass
 class _Block:
-    start: int                      # the global step of its first row
-    end: int                        # the step after its last row
-    columns: np.ndarray             # the episodes of its columns, ascending
-    offsets: np.ndarray             # per column: where its obstacles start on the obstacle axis
-    sizes: np.ndarray               # per column: its episode's obstacle count
-    arrays: dict[str, np.ndarray]   # field -> (rows, columns) per step; per obstacle (rows, obstacles of all columns),
-                                    # or (rows, columns, slots) when every column fills its slots (`dense`)
+    start: int  # the global step of its first row
+    end: int  # the step after its last row
+    columns: np.ndarray  # the episodes of its columns, ascending
+    offsets: np.ndarray  # per column: where its obstacles start on the obstacle axis
+    sizes: np.ndarray  # per column: its episode's obstacle count
+    arrays: dict[str, np.ndarray]  # field -> (rows, columns) per step; per obstacle (rows, obstacles of all columns),
+    # or (rows, columns, slots) when every column fills its slots (`dense`)
     dense: bool = False
 
     def obstacles_of(self, field: str, rows: slice | int, column: int) -> np.ndarray:
@@ -269,7 +294,7 @@ class _Block:
         if self.dense:
             return a[rows, column]
         first = int(self.offsets[column])
-        return a[rows, first:first + int(self.sizes[column])]
+        return a[rows, first : first + int(self.sizes[column])]
 
     def obstacle_columns(self, columns: np.ndarray) -> np.ndarray:
         """The obstacle-axis positions of these columns' obstacles, column after column."""
@@ -306,14 +331,16 @@ class RecordBuffer:
         self._slots = slots
         count = np.array([len(s.obstacles) for s in self.scenarios], dtype=int)
         self._sparse = count > SPARSE_OBSTACLES
-        self._n = np.where(self._sparse, 0, count)   # obstacles stored in the blocks per episode
-        self._stores = {int(e): _SparseStore(int(count[e]), float(self.scenarios[e].sensor.range))
-                        for e in np.flatnonzero(self._sparse)}
+        self._n = np.where(self._sparse, 0, count)  # obstacles stored in the blocks per episode
+        self._stores = {
+            int(e): _SparseStore(int(count[e]), float(self.scenarios[e].sensor.range))
+            for e in np.flatnonzero(self._sparse)
+        }
         self.blocks: list[_Block] = []
-        self.start = np.zeros(len(self.scenarios), dtype=int)   # global step of each episode's row 0
-        self.rows = np.zeros(len(self.scenarios), dtype=int)    # rows written per episode
-        self.law_seconds = np.zeros(len(self.scenarios))        # wall time in the law per episode
-        self.law_timed = np.zeros(len(self.scenarios), dtype=bool)   # whether a law was timed at all
+        self.start = np.zeros(len(self.scenarios), dtype=int)  # global step of each episode's row 0
+        self.rows = np.zeros(len(self.scenarios), dtype=int)  # rows written per episode
+        self.law_seconds = np.zeros(len(self.scenarios))  # wall time in the law per episode
+        self.law_timed = np.zeros(len(self.scenarios), dtype=bool)  # whether a law was timed at all
         self._camera: list[list[tuple[float, np.ndarray]]] = [[] for _ in self.scenarios]
         self._finished: set[int] = set()
         self._set_running(np.arange(len(self.scenarios)))
@@ -322,8 +349,8 @@ class RecordBuffer:
         self._running = running
         # The real obstacle slots of the running episodes, in lane order (the kernel's lanes are these episodes).
         self._real = np.arange(self._slots) < self._n[running][:, None]
-        self.sparse_lanes = np.flatnonzero(self._sparse[running])   # the running lanes of big worlds
-        self._no_columns = not self._real.any()   # no obstacle of a running lane is stored in the blocks
+        self.sparse_lanes = np.flatnonzero(self._sparse[running])  # the running lanes of big worlds
+        self._no_columns = not self._real.any()  # no obstacle of a running lane is stored in the blocks
         if not columns:
             return
         if not self.blocks:
@@ -348,9 +375,9 @@ class RecordBuffer:
     def obstacle_values(self, values: np.ndarray) -> np.ndarray:
         """(running lanes, slots) values (one lane's may come without the lane axis) -> their real obstacles', flat,
         in the order of `flat`."""
-        if self.blocks and self.blocks[-1].dense:   # stored as they come: (lanes, slots), or a lane's (slots,)
+        if self.blocks and self.blocks[-1].dense:  # stored as they come: (lanes, slots), or a lane's (slots,)
             return values
-        if self._no_columns:   # only big worlds run: their obstacles are not in the blocks
+        if self._no_columns:  # only big worlds run: their obstacles are not in the blocks
             return _NONE
         return np.reshape(values, self._real.shape)[self._real]
 
@@ -382,9 +409,9 @@ class RecordBuffer:
         n = int(sizes.sum())
         row_bytes = 8 * ((len(_PER_STEP) + 2) * m + len(_PER_OBSTACLE) * n)
         rows = int(np.clip(BLOCK_BYTES // max(row_bytes, 1), 64, BLOCK_STEPS))
-        if until is not None:   # a short block: memory follows the steps flown
+        if until is not None:  # a short block: memory follows the steps flown
             rows = max(1, min(rows, until - step))
-        dense = bool((sizes == self._slots).all())   # no padding to leave out: the lanes' arrays as they are
+        dense = bool((sizes == self._slots).all())  # no padding to leave out: the lanes' arrays as they are
         arrays = {f: np.full((rows, m), np.nan) for f in _PER_STEP}
         arrays.update({f: np.full((rows, m, self._slots) if dense else (rows, n), np.nan) for f in _PER_OBSTACLE})
         arrays["xy"] = np.full((rows, m, 2), np.nan)
@@ -412,7 +439,7 @@ class RecordBuffer:
         self._camera += other._camera
         before = len(self._running)
         self._set_running(np.concatenate([self._running, other._running + offset]), columns=False)
-        block = self._add_block(step, until)   # the running episodes' columns are all of its columns
+        block = self._add_block(step, until)  # the running episodes' columns are all of its columns
         split = before if block.dense else int(block.sizes[:before].sum())
         for f, a in block.arrays.items():
             mine, theirs = (old_flat, new_flat) if f in _PER_OBSTACLE else (old_cols, new_cols)
@@ -496,10 +523,15 @@ class RecordBuffer:
         cut["sensed"] = cut["sensed"] > 0.5
         frames = self._camera[episode]
         camera = np.stack([p for _, p in frames]) if frames else np.zeros((0, 0, 0), dtype=np.uint8)
-        return EpisodeRecord(scenario=s, outcome=outcome, error=error,
-                             camera_time=np.array([t for t, _ in frames]), camera=camera,
-                             law_wall_s=float(self.law_seconds[episode]) if self.law_timed[episode] else math.nan,
-                             **cut)
+        return EpisodeRecord(
+            scenario=s,
+            outcome=outcome,
+            error=error,
+            camera_time=np.array([t for t, _ in frames]),
+            camera=camera,
+            law_wall_s=float(self.law_seconds[episode]) if self.law_timed[episode] else math.nan,
+            **cut,
+        )
 
 
 class LaneView:
@@ -534,7 +566,8 @@ class _Field:
         values = block.arrays[self._field]
         if self._field in _PER_OBSTACLE:
             store = self._buffer._stores.get(self._lane)
-            obstacles = store.row(int(k), self._field) if store is not None else \
-                block.obstacles_of(self._field, r, column)
+            obstacles = (
+                store.row(int(k), self._field) if store is not None else block.obstacles_of(self._field, r, column)
+            )
             return obstacles[tuple(rest)] if rest else obstacles
         return values[(r, column, *rest)]

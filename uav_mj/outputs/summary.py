@@ -30,49 +30,62 @@ def versions() -> dict[str, str]:
 def sensor_summary(scenario: Scenario) -> dict[str, Any]:
     """Which camera and estimator ran, with the defaults resolved."""
     c = scenario.sensor
-    out: dict[str, Any] = {"mode": c.mode, "rate_hz": 1.0 / c.period_s(scenario.sim.control_period_s),
-                           "estimator": c.effective_estimator}
+    out: dict[str, Any] = {
+        "mode": c.mode,
+        "rate_hz": 1.0 / c.period_s(scenario.sim.control_period_s),
+        "estimator": c.effective_estimator,
+    }
     if c.rendered:
         out.update(resolution_px=c.resolution, faces=c.faces)
-    if scenario.uav.fixed_wing:   # the camera rolls with the airframe
+    if scenario.uav.fixed_wing:  # the camera rolls with the airframe
         out["roll_compensation"] = c.roll_compensation
     if c.effective_estimator == "least_squares":
         out["estimator_window_s"] = c.estimator_window_s
     if c.effective_estimator == "kalman":
-        out.update(estimator_process_noise=c.estimator_process_noise,
-                   estimator_width_noise_rad=c.effective_width_noise_rad)
+        out.update(
+            estimator_process_noise=c.estimator_process_noise, estimator_width_noise_rad=c.effective_width_noise_rad
+        )
     return out
 
 
-def summary(task: str, controller: str, params: dict[str, Any], metrics: EpisodeMetrics,
-            recording: str | None, scenario: Scenario, error: str | None = None,
-            privileged: bool = False) -> dict[str, Any]:
+def summary(
+    task: str,
+    controller: str,
+    params: dict[str, Any],
+    metrics: EpisodeMetrics,
+    recording: str | None,
+    scenario: Scenario,
+    error: str | None = None,
+    privileged: bool = False,
+) -> dict[str, Any]:
     """`privileged`: the controller read the true geometry (an upper bound, not a vision law). Values without a
     number (no closing obstacle, an infinite free path) are null: the file is strict JSON."""
     m = dataclasses.asdict(metrics)
-    vehicle = m.pop("vehicle")   # the fixed wing's roll; the unicycle's summary has no vehicle block
-    return _finite({
-        "task": task,
-        "controller": controller,
-        "privileged": privileged,
-        "params": params,
-        "outcome": m.pop("outcome"),
-        "time_s": m.pop("time_s"),
-        "path_length_m": m.pop("path_length_m"),
-        "max_heading_deviation_deg": m.pop("max_heading_deviation_deg"),
-        "safety_violated": m.pop("safety_violated"),
-        "sensor": sensor_summary(scenario),
-        **({"vehicle": vehicle} if vehicle is not None else {}),
-        "obstacles": m.pop("obstacles"),
-        "recording": recording,
-        "versions": versions(),
-        **m,
-        "physics_error": error,
-        "seed": scenario.seed,
-        "disturbances": disturbances(scenario),
-        "difficulty": dataclasses.asdict(difficulty(scenario)),
-        "scenario": dataclasses.asdict(scenario),
-    })
+    vehicle = m.pop("vehicle")  # the fixed wing's roll; the unicycle's summary has no vehicle block
+    return _finite(
+        {
+            "task": task,
+            "controller": controller,
+            "privileged": privileged,
+            "params": params,
+            "outcome": m.pop("outcome"),
+            "time_s": m.pop("time_s"),
+            "path_length_m": m.pop("path_length_m"),
+            "max_heading_deviation_deg": m.pop("max_heading_deviation_deg"),
+            "safety_violated": m.pop("safety_violated"),
+            "sensor": sensor_summary(scenario),
+            **({"vehicle": vehicle} if vehicle is not None else {}),
+            "obstacles": m.pop("obstacles"),
+            "recording": recording,
+            "versions": versions(),
+            **m,
+            "physics_error": error,
+            "seed": scenario.seed,
+            "disturbances": disturbances(scenario),
+            "difficulty": dataclasses.asdict(difficulty(scenario)),
+            "scenario": dataclasses.asdict(scenario),
+        }
+    )
 
 
 def _finite(data: Any) -> Any:

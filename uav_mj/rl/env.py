@@ -24,16 +24,16 @@ import numpy as np
 from dm_control.rl import control
 
 from uav_mj.env import make_environment
-from uav_mj.rl.episodes import Episodes, Source, check_seed
 from uav_mj.errors import ValidationError
-from uav_mj.rl.spaces import Converter, action_space, observation_space
 from uav_mj.kernel import PHYSICS_ERROR, TIMEOUT
 from uav_mj.outputs.metrics import evaluate
-from uav_mj.scenario import Scenario, load_scenario
+from uav_mj.rl.episodes import Episodes, Source, check_seed
+from uav_mj.rl.spaces import Converter, action_space, observation_space
 from uav_mj.rl.topdown import draw
+from uav_mj.scenario import Scenario, load_scenario
 
 RENDER_MODES = ("rgb_array",)
-RENDER_SIZE = (400, 600)   # px (height, width)
+RENDER_SIZE = (400, 600)  # px (height, width)
 
 
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -42,8 +42,11 @@ def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...] = ())
         raise ValidationError("options", options, "must be a dict or None")
     for key in options:
         if key not in allowed:
-            raise ValidationError(f"options.{key}", options[key], "unknown reset option; allowed: "
-                                  + (", ".join(allowed) if allowed else "(none)"))
+            raise ValidationError(
+                f"options.{key}",
+                options[key],
+                "unknown reset option; allowed: " + (", ".join(allowed) if allowed else "(none)"),
+            )
     return options
 
 
@@ -54,8 +57,14 @@ def resolve(scenario: Source | str | Path) -> Source:
 class UavEnv(gymnasium.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
-    def __init__(self, scenario: Source | str | Path, slots: int | None = None, normalize_action: bool = True,
-                 flatten: bool = False, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Source | str | Path,
+        slots: int | None = None,
+        normalize_action: bool = True,
+        flatten: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValidationError("render_mode", render_mode, "must be None or 'rgb_array'")
         for name, value in (("normalize_action", normalize_action), ("flatten", flatten)):
@@ -70,7 +79,7 @@ class UavEnv(gymnasium.Env):
         self.action_space = action_space(first.actuator.max_yaw_accel, normalize_action)
         self._convert = Converter(self.episodes.slots, flatten)
         self._env: control.Environment | None = None
-        self._world: Scenario | None = None   # the scenario the dm_control environment was built for
+        self._world: Scenario | None = None  # the scenario the dm_control environment was built for
         self._ended = True
 
     # -- Gymnasium API ------------------------------------------------------------------------------------------
@@ -79,7 +88,7 @@ class UavEnv(gymnasium.Env):
         seed = None if seed is None else check_seed(seed)
         super().reset(seed=seed)
         scenario = self.episodes.draw(self.np_random, seed)
-        if self._env is None or not self.episodes.fixed:   # a generated world is a new model
+        if self._env is None or not self.episodes.fixed:  # a generated world is a new model
             self.close()
             self._env = make_environment(scenario)
         self._env.task.next_seed(scenario.seed)
@@ -95,8 +104,12 @@ class UavEnv(gymnasium.Env):
             raise RuntimeError("step() after the episode ended (or before the first reset): call reset()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape not in ((1,), ()):
-            raise ValidationError("action", action.tolist(), "must have shape (1,): psi_ddot, "
-                                  + ("normalised to [-1, 1]" if self.normalize_action else "in rad/s^2"))
+            raise ValidationError(
+                "action",
+                action.tolist(),
+                "must have shape (1,): psi_ddot, "
+                + ("normalised to [-1, 1]" if self.normalize_action else "in rad/s^2"),
+            )
         commanded = action.reshape(1) * self._limit if self.normalize_action else action.reshape(1)
         task = self._env.task
         try:
@@ -118,12 +131,13 @@ class UavEnv(gymnasium.Env):
         if self._env is None:
             raise RuntimeError("render() before the first reset(): there is no episode to draw")
         task = self._env.task
-        return draw(self.scenario, np.array(self._track), float(task.observation.heading), task.obstacle_xy,
-                    RENDER_SIZE)
+        return draw(
+            self.scenario, np.array(self._track), float(task.observation.heading), task.obstacle_xy, RENDER_SIZE
+        )
 
     def close(self) -> None:
         if self._env is not None:
-            self._env.task.kernel.close()   # the rendered camera's GL context
+            self._env.task.kernel.close()  # the rendered camera's GL context
             self._env.close()
             self._env = None
 
@@ -133,5 +147,10 @@ class UavEnv(gymnasium.Env):
 
     def _final_info(self, outcome: str) -> dict[str, Any]:
         record = self._env.task.kernel.finish(0, outcome, self._error)
-        return {"episode_seed": self.scenario.seed, "outcome": outcome, "error": self._error,
-                "metrics": evaluate(record), "record": record}
+        return {
+            "episode_seed": self.scenario.seed,
+            "outcome": outcome,
+            "error": self._error,
+            "metrics": evaluate(record),
+            "record": record,
+        }

@@ -14,8 +14,8 @@ A generated world with more obstacles than the observation's `slots` is redrawn 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable, Union
 
 import numpy as np
 
@@ -24,8 +24,8 @@ from uav_mj.randomness import SEEDS, episode_seed
 from uav_mj.scenario import Scenario
 
 Generator = Callable[[int], Scenario]
-Source = Union[Scenario, Generator]
-REDRAWS = 1000   # generated worlds tried per reset before giving up (each over `slots` obstacles)
+Source = Scenario | Generator
+REDRAWS = 1000  # generated worlds tried per reset before giving up (each over `slots` obstacles)
 
 
 def check_seed(seed: object, field: str = "seed") -> int:
@@ -35,8 +35,9 @@ def check_seed(seed: object, field: str = "seed") -> int:
 
 
 def with_slots(scenario: Scenario, slots: int) -> Scenario:
-    return scenario if scenario.sensor.slots == slots else replace(scenario, sensor=replace(scenario.sensor,
-                                                                                            slots=slots))
+    return (
+        scenario if scenario.sensor.slots == slots else replace(scenario, sensor=replace(scenario.sensor, slots=slots))
+    )
 
 
 class Episodes:
@@ -48,19 +49,21 @@ class Episodes:
         if isinstance(source, Scenario):
             self.fixed = True
             self.slots = slots if slots is not None else source.slots
-            self._scenario = with_slots(source, self.slots)   # raises when slots < its obstacles
+            self._scenario = with_slots(source, self.slots)  # raises when slots < its obstacles
             self.first = self._scenario
         elif callable(source):
             if slots is None:
-                raise ValidationError("slots", None, "required for generated worlds: the observation has a fixed "
-                                                     "number of obstacle slots")
+                raise ValidationError(
+                    "slots", None, "required for generated worlds: the observation has a fixed number of obstacle slots"
+                )
             self.fixed = False
             self.slots = slots
             self._generate = source
-            self.first = self.draw(np.random.default_rng(0), 0)   # the spaces and the model of every episode
+            self.first = self.draw(np.random.default_rng(0), 0)  # the spaces and the model of every episode
         else:
-            raise ValidationError("scenario", source, "must be a Scenario, a scenario file path, or a callable "
-                                                      "seed -> Scenario")
+            raise ValidationError(
+                "scenario", source, "must be a Scenario, a scenario file path, or a callable seed -> Scenario"
+            )
 
     def draw(self, rng: np.random.Generator, seed: int | None) -> Scenario:
         """The next episode: episode seed `seed` when given, else one drawn from `rng`."""
@@ -72,5 +75,6 @@ class Episodes:
             if len(scenario.obstacles) <= self.slots:
                 return replace(with_slots(scenario, self.slots), seed=seed)
             seed = episode_seed(rng)
-        raise InputError(f"slots = {self.slots}: {REDRAWS} generated worlds in a row had more obstacles than that; "
-                         "raise slots")
+        raise InputError(
+            f"slots = {self.slots}: {REDRAWS} generated worlds in a row had more obstacles than that; raise slots"
+        )

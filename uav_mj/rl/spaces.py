@@ -24,8 +24,8 @@ from gymnasium import spaces
 
 from uav_mj.observation import OBSERVATION_FIELDS, Observation
 
-RATE_LIMIT = 10.0          # rad/s
-DISTANCE_LIMIT_M = 1.0e4   # m
+RATE_LIMIT = 10.0  # rad/s
+DISTANCE_LIMIT_M = 1.0e4  # m
 DTYPE = np.float32
 
 BOUNDS: dict[str, tuple[float, float]] = {
@@ -59,8 +59,12 @@ def observation_space(slots: int, flatten: bool) -> spaces.Space:
     # Bounds cast to float32 first (rounding pi outward is harmless; Box would warn about the cast).
     if flatten:
         return spaces.Box(low.astype(DTYPE), high.astype(DTYPE), dtype=DTYPE)
-    return spaces.Dict({f: spaces.Box(np.float32(BOUNDS[f][0]), np.float32(BOUNDS[f][1]), shape=(k,), dtype=DTYPE)
-                        for f, k in zip(OBSERVATION_FIELDS, sizes(slots))})
+    return spaces.Dict(
+        {
+            f: spaces.Box(np.float32(BOUNDS[f][0]), np.float32(BOUNDS[f][1]), shape=(k,), dtype=DTYPE)
+            for f, k in zip(OBSERVATION_FIELDS, sizes(slots))
+        }
+    )
 
 
 def action_space(limit: float, normalize: bool) -> spaces.Box:

@@ -17,12 +17,13 @@ OBSTACLE = (214, 64, 51)
 GOAL = (46, 160, 67)
 TRACK = (40, 90, 200)
 UAV = (20, 20, 30)
-MARGIN = 0.08            # of the framed extent, on every side
-MIN_RADIUS_PX = 3.0      # the goal and the UAV stay visible at any scale
+MARGIN = 0.08  # of the framed extent, on every side
+MIN_RADIUS_PX = 3.0  # the goal and the UAV stay visible at any scale
 
 
-def draw(scenario: Scenario, track: np.ndarray, heading: float, centres: np.ndarray,
-         size: tuple[int, int] = (400, 600)) -> np.ndarray:
+def draw(
+    scenario: Scenario, track: np.ndarray, heading: float, centres: np.ndarray, size: tuple[int, int] = (400, 600)
+) -> np.ndarray:
     """(H, W, 3) uint8. `track`: (T, 2) m, the positions flown so far (the last is the UAV's); `centres`: (N, 2) m,
     the obstacles' centres now."""
     h, w = size
@@ -34,15 +35,16 @@ def draw(scenario: Scenario, track: np.ndarray, heading: float, centres: np.ndar
     allp = np.concatenate(points)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     span = max(hi[0] - lo[0], (hi[1] - lo[1]) * w / h, 1.0) * (1.0 + 2.0 * MARGIN)
-    scale = w / span                                   # px per m
+    scale = w / span  # px per m
     centre = (lo + hi) / 2.0
     image = np.empty((h, w, 3), dtype=np.uint8)
     image[:] = BACKGROUND
 
-    def px(xy: np.ndarray) -> np.ndarray:               # world (m) -> (column, row) in px
+    def px(xy: np.ndarray) -> np.ndarray:  # world (m) -> (column, row) in px
         xy = np.asarray(xy, dtype=float)
-        return np.stack([(xy[..., 0] - centre[0]) * scale + w / 2.0, h / 2.0 - (xy[..., 1] - centre[1]) * scale],
-                        axis=-1)
+        return np.stack(
+            [(xy[..., 0] - centre[0]) * scale + w / 2.0, h / 2.0 - (xy[..., 1] - centre[1]) * scale], axis=-1
+        )
 
     def disk(c: np.ndarray, r_px: float, colour: tuple[int, int, int]) -> None:
         x0, x1 = int(max(0, np.floor(c[0] - r_px))), int(min(w, np.ceil(c[0] + r_px) + 1))
@@ -50,14 +52,14 @@ def draw(scenario: Scenario, track: np.ndarray, heading: float, centres: np.ndar
         if x0 >= x1 or y0 >= y1:
             return
         yy, xx = np.mgrid[y0:y1, x0:x1]
-        inside = (xx + 0.5 - c[0]) ** 2 + (yy + 0.5 - c[1]) ** 2 <= r_px ** 2
+        inside = (xx + 0.5 - c[0]) ** 2 + (yy + 0.5 - c[1]) ** 2 <= r_px**2
         image[y0:y1, x0:x1][inside] = colour
 
     def polyline(p: np.ndarray, colour: tuple[int, int, int], width: int = 1) -> None:
         if len(p) == 1:
             p = np.concatenate([p, p])
         seg = np.diff(p, axis=0)
-        n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))   # every half pixel
+        n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) * 2).astype(int))  # every half pixel
         t = np.concatenate([np.arange(k) / k for k in n])
         i = np.repeat(np.arange(len(seg)), n)
         q = np.concatenate([p[i] + seg[i] * t[:, None], p[-1:]])

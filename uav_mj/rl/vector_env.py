@@ -28,29 +28,38 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uav_mj.rl.episodes import Episodes, Source, check_seed
 from uav_mj.errors import ValidationError
-from uav_mj.rl.env import RENDER_MODES, RENDER_SIZE, check_options, resolve
-from uav_mj.rl.spaces import Converter, action_space, observation_space, sizes
 from uav_mj.kernel import COLLISION, PHYSICS_ERROR, REACHED_GOAL, TIMEOUT, Kernel
 from uav_mj.lockstep import Lockstep
 from uav_mj.outputs.metrics import evaluate
-from uav_mj.scenario import Scenario
+from uav_mj.rl.env import RENDER_MODES, RENDER_SIZE, check_options, resolve
+from uav_mj.rl.episodes import Episodes, Source, check_seed
+from uav_mj.rl.spaces import Converter, action_space, observation_space, sizes
 from uav_mj.rl.topdown import draw
+from uav_mj.scenario import Scenario
 
 
 class UavVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": list(RENDER_MODES), "render_fps": 20}
 
-    def __init__(self, num_envs: int, scenario: Source | str | Path, slots: int | None = None,
-                 normalize_action: bool = True, flatten: bool = False, render_mode: str | None = None,
-                 max_episode_steps: int | None = None, nthread: int = 1) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        scenario: Source | str | Path,
+        slots: int | None = None,
+        normalize_action: bool = True,
+        flatten: bool = False,
+        render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        nthread: int = 1,
+    ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValidationError("num_envs", num_envs, "must be an integer >= 1")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValidationError("render_mode", render_mode, "must be None or 'rgb_array'")
-        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or
-                                              not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
+        ):
             raise ValidationError("max_episode_steps", max_episode_steps, "must be None or an integer >= 1")
         for name, value in (("normalize_action", normalize_action), ("flatten", flatten)):
             if not isinstance(value, bool):
@@ -68,9 +77,9 @@ class UavVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         self._convert = Converter(self.episodes.slots, flatten)
         self._lockstep = Lockstep(first, n, self.episodes.slots, nthread)
-        self._rngs: list[np.random.Generator | None] = [None] * n   # each lane's np_random, as a single env's
+        self._rngs: list[np.random.Generator | None] = [None] * n  # each lane's np_random, as a single env's
         self._kernel: Kernel | None = None
-        self._sims = np.zeros(0, dtype=int)          # the sub-environment (= simulation) of each kernel lane
+        self._sims = np.zeros(0, dtype=int)  # the sub-environment (= simulation) of each kernel lane
         # The latest observation of every sub-environment, flat.
         self._flat = np.zeros((n, sum(sizes(self.episodes.slots))), dtype=np.float32)
         self._scenarios: list[Scenario | None] = [None] * n
@@ -95,8 +104,9 @@ class UavVectorEnv(VectorEnv):
         if mask is None:
             mask = np.ones(n, dtype=bool)
         elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,) and mask.any()):
-            raise ValidationError("options.reset_mask", mask, f"must be a numpy bool array of shape ({n},) with at "
-                                                              "least one True")
+            raise ValidationError(
+                "options.reset_mask", mask, f"must be a numpy bool array of shape ({n},) with at least one True"
+            )
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         envs = np.flatnonzero(mask)
@@ -114,8 +124,9 @@ class UavVectorEnv(VectorEnv):
         n, kernel, lockstep = self.num_envs, self._kernel, self._lockstep
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape not in ((n, 1), (n,)):
-            raise ValidationError("actions", list(actions.shape), f"must have shape ({n}, 1): one psi_ddot per "
-                                                                 "sub-environment")
+            raise ValidationError(
+                "actions", list(actions.shape), f"must have shape ({n}, 1): one psi_ddot per sub-environment"
+            )
         commanded = actions.reshape(n) * self._limit if self.normalize_action else actions.reshape(n)
         rewards = np.zeros(n)
         terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -132,10 +143,14 @@ class UavVectorEnv(VectorEnv):
             errors = lockstep.step(None if whole else np.sort(sims), cols)
             failed, non_finite, messages = lockstep.failures(sims, cols, errors)
             kernel.finish_step(qvel[cols], None if failed is None else ~failed | non_finite)
-            if failed is not None:   # a physics error: reward 0, the last observation (as the single env)
+            if failed is not None:  # a physics error: reward 0, the last observation (as the single env)
                 terminated[sims[failed]] = True
-                self._end(np.flatnonzero(failed), [PHYSICS_ERROR] * int(failed.sum()),
-                          [messages[j] for j in np.flatnonzero(failed)], infos)
+                self._end(
+                    np.flatnonzero(failed),
+                    [PHYSICS_ERROR] * int(failed.sum()),
+                    [messages[j] for j in np.flatnonzero(failed)],
+                    infos,
+                )
                 sims = self._sims
             if len(sims):
                 kernel.sense(qpos[sims], qvel[sims], time[sims], lockstep.activations(sims))
@@ -148,14 +163,18 @@ class UavVectorEnv(VectorEnv):
                 ended = collided | reached
                 timeout = ~ended & (kernel.k >= lockstep.step_limit[sims])
                 terminated[sims], truncated[sims] = ended, timeout
-                if self.max_episode_steps is not None:   # gymnasium's TimeLimit: truncated even when terminated
+                if self.max_episode_steps is not None:  # gymnasium's TimeLimit: truncated even when terminated
                     truncated[sims] |= kernel.k >= self.max_episode_steps
                 done = ended | truncated[sims]
                 if done.any():
                     rows = np.flatnonzero(done)
-                    self._end(rows, [COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT
-                                     for j in rows], [None] * len(rows), infos)
-        if len(restart):   # next-step autoreset: these lanes start their next episodes now
+                    self._end(
+                        rows,
+                        [COLLISION if collided[j] else REACHED_GOAL if reached[j] else TIMEOUT for j in rows],
+                        [None] * len(rows),
+                        infos,
+                    )
+        if len(restart):  # next-step autoreset: these lanes start their next episodes now
             infos = self._start(restart, [None] * len(restart), infos)
         self._autoreset = terminated | truncated
         return self._convert.space_value(self._flat), rewards, terminated, truncated, infos
@@ -209,8 +228,17 @@ class UavVectorEnv(VectorEnv):
         for j, outcome, error in zip(rows.tolist(), outcomes, errors):
             i = int(self._sims[j])
             record = kernel.finish(int(kernel.ids[j]), outcome, error)
-            self._add_info(infos, {"episode_seed": self._scenarios[i].seed, "outcome": outcome, "error": error,
-                                   "metrics": evaluate(record), "record": record}, i)
+            self._add_info(
+                infos,
+                {
+                    "episode_seed": self._scenarios[i].seed,
+                    "outcome": outcome,
+                    "error": error,
+                    "metrics": evaluate(record),
+                    "record": record,
+                },
+                i,
+            )
         keep = np.ones(len(self._sims), dtype=bool)
         keep[rows] = False
         self._drop(~keep)

@@ -36,19 +36,21 @@ import numpy as np
 from uav_mj.errors import GLUnavailableError
 from uav_mj.geometry import wrap_angle
 
-HORIZON_FACES = ("front", "right", "back", "left")   # buffer order: one continuous ring of decreasing azimuth
+HORIZON_FACES = ("front", "right", "back", "left")  # buffer order: one continuous ring of decreasing azimuth
 EXTRA_FACES = ("up", "down")
 CAMERA_PREFIX = "sensor/"
 FACES_CHOICES = (4, 6)
-VEHICLE_GEOM_GROUP = 1   # models/uav.xml puts the vehicle's geoms here
-_DRAWN = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC   # world-body and mocap-body obstacles
+VEHICLE_GEOM_GROUP = 1  # models/uav.xml puts the vehicle's geoms here
+_DRAWN = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC  # world-body and mocap-body obstacles
 
 
 def gl_help(detail: str) -> str:
     current = os.environ.get("MUJOCO_GL")
-    return (f"the rendered sensor needs OpenGL, and no backend started (MUJOCO_GL={current!r}: {detail}); "
-            "set MUJOCO_GL=egl (headless, Mesa or GPU) or MUJOCO_GL=glfw with a display, in the environment before "
-            "Python starts, or use [sensor] mode = \"geometric\" / --sensor geometric")
+    return (
+        f"the rendered sensor needs OpenGL, and no backend started (MUJOCO_GL={current!r}: {detail}); "
+        "set MUJOCO_GL=egl (headless, Mesa or GPU) or MUJOCO_GL=glfw with a display, in the environment before "
+        'Python starts, or use [sensor] mode = "geometric" / --sensor geometric'
+    )
 
 
 def ring_geometry(resolution: int) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +73,7 @@ def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[
     """Ring row of obstacle indices (-1: background) -> visible (N,), body-frame bearing (N,), width (N,) in rad."""
     m = len(ids)
     spans = boundaries[:-1] - boundaries[1:]
-    width = np.bincount(ids + 1, weights=spans, minlength=n_obstacles + 1)[1:n_obstacles + 1]
+    width = np.bincount(ids + 1, weights=spans, minlength=n_obstacles + 1)[1 : n_obstacles + 1]
     visible = np.zeros(n_obstacles, dtype=bool)
     bearing = np.zeros(n_obstacles)
     for i in np.unique(ids):
@@ -79,13 +81,13 @@ def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[
             continue
         cols = np.flatnonzero(ids == i)
         visible[i] = True
-        if len(cols) == m:               # covers the whole ring: no bearing to speak of
+        if len(cols) == m:  # covers the whole ring: no bearing to speak of
             continue
         gaps = np.diff(cols)
         wrap_gap = cols[0] + m - cols[-1]
         if len(gaps) == 0 or wrap_gap >= gaps.max():
             high, low = boundaries[cols[0]], boundaries[cols[-1] + 1]
-        else:                            # the covered arc runs through column 0 (the ring's start)
+        else:  # the covered arc runs through column 0 (the ring's start)
             g = int(np.argmax(gaps))
             high, low = boundaries[cols[g + 1]], boundaries[cols[g] + 1] - 2.0 * np.pi
         bearing[i] = wrap_angle(0.5 * (high + low))
@@ -95,8 +97,14 @@ def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[
 class CubemapCamera:
     """Offscreen segmentation rendering of the cubemap faces for one model, and the per-frame extraction."""
 
-    def __init__(self, model: mujoco.MjModel, obstacle_geoms: np.ndarray, resolution: int = 256,
-                 faces: int = 4, compensate_roll: bool = False) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        obstacle_geoms: np.ndarray,
+        resolution: int = 256,
+        faces: int = 4,
+        compensate_roll: bool = False,
+    ) -> None:
         """`compensate_roll`: read along the world horizon, derotating the rolled cameras with the known attitude
         (the fixed wing with roll compensation; docs/fixed_wing.md), instead of the image's horizon row."""
         if faces not in FACES_CHOICES:
@@ -107,8 +115,10 @@ class CubemapCamera:
         names = HORIZON_FACES + (EXTRA_FACES if faces == 6 else ())
         self.width_px, self.height_px = len(names) * r, r
         if model.vis.global_.offwidth < self.width_px or model.vis.global_.offheight < self.height_px:
-            raise ValueError(f"offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is "
-                             f"smaller than the cubemap {self.width_px}x{self.height_px} (world.build sizes it)")
+            raise ValueError(
+                f"offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is "
+                f"smaller than the cubemap {self.width_px}x{self.height_px} (world.build sizes it)"
+            )
         self.n_obstacles = len(obstacle_geoms)
         self._geom_to_obstacle = {int(g): i for i, g in enumerate(obstacle_geoms)}
         self._gl = None
@@ -116,7 +126,7 @@ class CubemapCamera:
         cls = getattr(mujoco, "GLContext", None)
         if cls is None:
             raise GLUnavailableError(gl_help("mujoco has no GLContext for this MUJOCO_GL"))
-        with warnings.catch_warnings(record=True) as caught:   # glfw reports its failures as warnings
+        with warnings.catch_warnings(record=True) as caught:  # glfw reports its failures as warnings
             warnings.simplefilter("always")
             try:
                 # mujoco's osmesa GLContext.__del__ reads `_context`, which its __init__ may fail before setting:
@@ -147,12 +157,12 @@ class CubemapCamera:
             self._cameras.append(cam)
         self._viewports = [mujoco.MjrRect(i * r, 0, r, r) for i in range(len(names))]
         self._full = mujoco.MjrRect(0, 0, self.width_px, self.height_px)
-        self.row = r // 2                     # first row above the horizon (OpenGL rows count from the bottom)
+        self.row = r // 2  # first row above the horizon (OpenGL rows count from the bottom)
         self._row_rect = mujoco.MjrRect(0, self.row, 4 * r, 1)
         self._row_rgb = np.empty((1, 4 * r, 3), dtype=np.uint8)
         self._image_rgb = np.empty((self.height_px, self.width_px, 3), dtype=np.uint8)
         self.centres, self.boundaries = ring_geometry(r)
-        self._data = mujoco.MjData(model)     # the camera's own: rendering never touches the simulation's data
+        self._data = mujoco.MjData(model)  # the camera's own: rendering never touches the simulation's data
         self.compensate_roll = compensate_roll
         self._camera_ids = np.array([c.fixedcamid for c in self._cameras])
         # The level heading frame: the vehicle's root body (the cameras sit on it, or on the airframe rolling in it).
@@ -162,8 +172,7 @@ class CubemapCamera:
     def render(self, data: mujoco.MjData) -> None:
         """Draw every face into the offscreen buffer (positions from `data`'s last forward kinematics)."""
         self._gl.make_current()
-        mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0], _DRAWN,
-                               self._scene)
+        mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0], _DRAWN, self._scene)
         for i, (cam, rect) in enumerate(zip(self._cameras, self._viewports)):
             if i:
                 mujoco.mjv_updateCamera(self.model, data, cam, self._scene)
@@ -196,8 +205,9 @@ class CubemapCamera:
         lut = self._lookup()
         return lut[np.minimum(self._codes(self._image_rgb[::-1]), len(lut) - 1)]
 
-    def pose(self, qpos: np.ndarray, mocap_ids: np.ndarray | None = None,
-             mocap_xy: np.ndarray | None = None) -> mujoco.MjData:
+    def pose(
+        self, qpos: np.ndarray, mocap_ids: np.ndarray | None = None, mocap_xy: np.ndarray | None = None
+    ) -> mujoco.MjData:
         """Place the cameras for a joint configuration, and the moving obstacles' mocap bodies `mocap_ids` at
         `mocap_xy` (K, 2), in the camera's own MjData, and return that data."""
         self._data.qpos[:] = qpos
@@ -214,12 +224,12 @@ class CubemapCamera:
         the face it meets (the largest forward component among the rendered faces); `inside` is False where that
         face does not hold it (4 faces and a bank above 45 deg: it is in the up or down face)."""
         r = self.resolution
-        frame = data.xmat[self._heading_body].reshape(3, 3)           # columns: the level frame's x, y, z in world
+        frame = data.xmat[self._heading_body].reshape(3, 3)  # columns: the level frame's x, y, z in world
         a = self.centres
-        d = np.cos(a)[:, None] * frame[:, 0] + np.sin(a)[:, None] * frame[:, 1]   # (4R, 3) world directions
-        axes = data.cam_xmat[self._camera_ids].reshape(-1, 3, 3)      # (F, 3, 3), columns: camera x, y, z
-        proj = np.einsum("kj,fji->kfi", d, axes)                       # (4R, F, 3): components on camera axes
-        forward = -proj[..., 2]                                        # cameras look along their -z
+        d = np.cos(a)[:, None] * frame[:, 0] + np.sin(a)[:, None] * frame[:, 1]  # (4R, 3) world directions
+        axes = data.cam_xmat[self._camera_ids].reshape(-1, 3, 3)  # (F, 3, 3), columns: camera x, y, z
+        proj = np.einsum("kj,fji->kfi", d, axes)  # (4R, F, 3): components on camera axes
+        forward = -proj[..., 2]  # cameras look along their -z
         face = np.argmax(forward, axis=1)
         k = np.arange(len(a))
         x, y, f = proj[k, face, 0] / forward[k, face], proj[k, face, 1] / forward[k, face], forward[k, face]
@@ -239,8 +249,9 @@ class CubemapCamera:
         ids = lut[np.minimum(self._codes(band[row - low, col]), len(lut) - 1)]
         return np.where(inside, ids, -1)
 
-    def measure(self, qpos: np.ndarray, mocap_ids: np.ndarray | None = None,
-                mocap_xy: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def measure(
+        self, qpos: np.ndarray, mocap_ids: np.ndarray | None = None, mocap_xy: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Render at `qpos` (moving obstacles' mocap bodies at `mocap_xy`) and extract: visible (N,), bearing (N,)
         rad relative to the heading, width (N,) rad. Level cameras (the unicycle) and the naive rolled camera read
         the image's horizon row; with `compensate_roll` the world horizon is read (`horizon_ids`)."""
@@ -277,19 +288,20 @@ class CubemapCamera:
 
 # ---------------------------------------------------------------------------------------------------- panorama
 
+
 def panorama_index(resolution: int, stride: int, width_px: int = 360, elevation_deg: float = 30.0) -> np.ndarray:
     """Flat indices into a face image (R, stride) for an equirectangular panorama, azimuth +180 (left) .. -180 deg
     (right, as a viewer facing forward sees it), elevation +elevation_deg (top) .. -elevation_deg."""
     r = resolution
     height_px = max(2, int(round(width_px * elevation_deg / 180.0)))
-    az = np.pi - (np.arange(width_px) + 0.5) * (2.0 * np.pi / width_px)           # +pi .. -pi
+    az = np.pi - (np.arange(width_px) + 0.5) * (2.0 * np.pi / width_px)  # +pi .. -pi
     el = np.radians(elevation_deg) * (1.0 - 2.0 * (np.arange(height_px) + 0.5) / height_px)
     # face f looks at azimuth -f pi/2; relative azimuth a in [-pi/4, pi/4); x = -tan(a)
     face = np.mod(np.round(-az / (np.pi / 2.0)), 4).astype(int)
     rel = wrap_angle(az + face * (np.pi / 2.0))
     x = -np.tan(rel)
     col = np.clip(((x + 1.0) * r / 2.0).astype(int), 0, r - 1) + face * r
-    y = np.tan(el)[:, None] / np.cos(rel)[None, :]                                   # up is +y
+    y = np.tan(el)[:, None] / np.cos(rel)[None, :]  # up is +y
     row = np.clip(((1.0 - y) * r / 2.0).astype(int), 0, r - 1)
     return row * stride + col[None, :]
 
@@ -300,5 +312,14 @@ def pixel_size(resolution: int, body_azimuth: float | np.ndarray) -> np.ndarray:
     return (2.0 / resolution) * np.cos(rel) ** 2
 
 
-__all__ = ["CubemapCamera", "GLUnavailableError", "extract", "ring_geometry", "panorama_index",
-           "pixel_size", "gl_help", "HORIZON_FACES", "FACES_CHOICES"]
+__all__ = [
+    "CubemapCamera",
+    "GLUnavailableError",
+    "extract",
+    "ring_geometry",
+    "panorama_index",
+    "pixel_size",
+    "gl_help",
+    "HORIZON_FACES",
+    "FACES_CHOICES",
+]

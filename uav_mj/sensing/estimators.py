@@ -27,7 +27,7 @@ With the geometric (noise-free) camera, all three agree closely; docs/camera.md 
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -90,8 +90,9 @@ class LeastSquares(_Lanes):
     name = "least_squares"
     _STATE = ("_buffer", "_count", "_head")
 
-    def __init__(self, shape: int | tuple[int, ...], dt: float, window_s: float = 10.0,
-                 lag_compensation: bool = True) -> None:
+    def __init__(
+        self, shape: int | tuple[int, ...], dt: float, window_s: float = 10.0, lag_compensation: bool = True
+    ) -> None:
         self._dt = dt
         self._shape = (shape,) if isinstance(shape, int) else tuple(shape)
         self.frames = max(2, int(round(window_s / dt)) + 1)
@@ -100,8 +101,8 @@ class LeastSquares(_Lanes):
 
     def reset(self) -> None:
         self._buffer = np.zeros((*self._shape, self.frames))  # ring buffer of widths, newest at the head
-        self._count = np.zeros(self._shape, dtype=int)         # consecutive visible frames (capped at the window)
-        self._head = np.full(self._shape[:1], -1)              # per lane: where the newest frame is
+        self._count = np.zeros(self._shape, dtype=int)  # consecutive visible frames (capped at the window)
+        self._head = np.full(self._shape[:1], -1)  # per lane: where the newest frame is
 
     def update(self, width: np.ndarray, visible: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """The rates of a new frame: of every entry, or of these lanes (rows of the leading axis) only."""
@@ -114,9 +115,9 @@ class LeastSquares(_Lanes):
         self._store(rows, [buffer, count, head])
         # Every entry's window in one pass: the ring in time order, oldest .. newest, and each entry's last `count`
         # frames weighted by their centred times (zero weight outside the window).
-        order = (head[:, None] + 1 + np.arange(f)) % f                       # (lanes, frames)
+        order = (head[:, None] + 1 + np.arange(f)) % f  # (lanes, frames)
         y = np.take_along_axis(buffer, order.reshape(len(head), *([1] * (buffer.ndim - 2)), f), axis=-1)
-        position = np.arange(f) - (f - count)[..., None]            # 0 .. count - 1 inside the window
+        position = np.arange(f) - (f - count)[..., None]  # 0 .. count - 1 inside the window
         inside = position >= 0
         t = np.where(inside, (position - (count[..., None] - 1) / 2.0) * self._dt, 0.0)
         y = np.where(inside, y, 0.0)
@@ -142,21 +143,27 @@ class Kalman(_Lanes):
     name = "kalman"
     _STATE = ("_theta", "_rate", "_p00", "_p01", "_p11", "_active")
 
-    def __init__(self, shape: int | tuple[int, ...], dt: float, process_noise: float = 1e-9,
-                 width_noise_rad: float = 1e-3, initial_rate_std: float = 0.01) -> None:
+    def __init__(
+        self,
+        shape: int | tuple[int, ...],
+        dt: float,
+        process_noise: float = 1e-9,
+        width_noise_rad: float = 1e-3,
+        initial_rate_std: float = 0.01,
+    ) -> None:
         self._dt = dt
         self._shape = shape
         self.q = process_noise
-        self.r = width_noise_rad ** 2
-        self._p0 = initial_rate_std ** 2
+        self.r = width_noise_rad**2
+        self._p0 = initial_rate_std**2
         dt2, dt3 = dt * dt, dt * dt * dt
         self._q00, self._q01, self._q11 = process_noise * dt3 / 3.0, process_noise * dt2 / 2.0, process_noise * dt
         self.reset()
 
     def reset(self) -> None:
         zero = np.zeros(self._shape)
-        self._theta, self._rate = zero, zero.copy()                   # state estimate
-        self._p00, self._p01, self._p11 = zero.copy(), zero.copy(), zero.copy()   # its covariance (symmetric)
+        self._theta, self._rate = zero, zero.copy()  # state estimate
+        self._p00, self._p01, self._p11 = zero.copy(), zero.copy(), zero.copy()  # its covariance (symmetric)
         self._active = np.zeros(self._shape, dtype=bool)
 
     def update(self, width: np.ndarray, visible: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -168,7 +175,7 @@ class Kalman(_Lanes):
         gain = 1.0 / np.maximum(1.0 - eta * dt, 1.0 / _MAX_GAIN)
         g2 = gain * gain
         theta_p, rate_p = theta * gain, rate * g2
-        a, b = gain - g2 * eta * dt, g2 * dt                                  # Jacobian of the prediction
+        a, b = gain - g2 * eta * dt, g2 * dt  # Jacobian of the prediction
         c, d = -2.0 * eta * eta * g2 * gain * dt, g2 + 2.0 * eta * dt * g2 * gain
         f00, f01, f10, f11 = a * p00 + b * p01, a * p01 + b * p11, c * p00 + d * p01, c * p01 + d * p11
         q00, q01, q11 = f00 * a + f01 * b + self._q00, f00 * c + f01 * d + self._q01, f10 * c + f11 * d + self._q11
@@ -176,19 +183,31 @@ class Kalman(_Lanes):
         k0, k1 = q00 / (q00 + self.r), q01 / (q00 + self.r)
         innovation = width - theta_p
         update = visible & active
-        start = visible & ~active          # first visible frame: the filter starts at the measured width
+        start = visible & ~active  # first visible frame: the filter starts at the measured width
         new_rate = np.where(update, rate_p + k1 * innovation, np.where(start, 0.0, rate))
-        self._store(rows, [
-            np.where(update, theta_p + k0 * innovation, np.where(start, width, theta)), new_rate,
-            np.where(update, q00 - k0 * q00, np.where(start, self.r, p00)),
-            np.where(update, q01 - k0 * q01, np.where(start, 0.0, p01)),
-            np.where(update, q11 - k1 * q01, np.where(start, self._p0, p11)),
-            visible.copy()])
+        self._store(
+            rows,
+            [
+                np.where(update, theta_p + k0 * innovation, np.where(start, width, theta)),
+                new_rate,
+                np.where(update, q00 - k0 * q00, np.where(start, self.r, p00)),
+                np.where(update, q01 - k0 * q01, np.where(start, 0.0, p01)),
+                np.where(update, q11 - k1 * q01, np.where(start, self._p0, p11)),
+                visible.copy(),
+            ],
+        )
         return np.where(update, new_rate, 0.0)
 
 
-def make_estimator(name: str, shape: int | tuple[int, ...], dt: float, *, window_s: float = 10.0,
-                   process_noise: float = 1e-9, width_noise_rad: float = 1e-3):
+def make_estimator(
+    name: str,
+    shape: int | tuple[int, ...],
+    dt: float,
+    *,
+    window_s: float = 10.0,
+    process_noise: float = 1e-9,
+    width_noise_rad: float = 1e-3,
+):
     """The estimator called `name` (one of ESTIMATORS) over entries of `shape`, for frames `dt` seconds apart."""
     if name == FiniteDifference.name:
         return FiniteDifference(shape, dt)
@@ -205,8 +224,16 @@ class Estimators:
 
     def __init__(self, specs: Sequence, slots: int, periods_s: np.ndarray) -> None:
         self._slots = slots
-        self._keys = [(c.effective_estimator, float(dt), c.estimator_window_s, c.estimator_process_noise,
-                       c.effective_width_noise_rad) for c, dt in zip(specs, periods_s)]
+        self._keys = [
+            (
+                c.effective_estimator,
+                float(dt),
+                c.estimator_window_s,
+                c.estimator_process_noise,
+                c.effective_width_noise_rad,
+            )
+            for c, dt in zip(specs, periods_s)
+        ]
         self._groups = self._grouped()
         self._rate = np.zeros((len(specs), slots))
 
@@ -214,9 +241,20 @@ class Estimators:
         groups: dict[tuple, list[int]] = {}
         for i, key in enumerate(self._keys):
             groups.setdefault(key, []).append(i)
-        return {key: (np.array(rows), make_estimator(key[0], (len(rows), self._slots), key[1], window_s=key[2],
-                                                     process_noise=key[3], width_noise_rad=key[4]))
-                for key, rows in groups.items()}
+        return {
+            key: (
+                np.array(rows),
+                make_estimator(
+                    key[0],
+                    (len(rows), self._slots),
+                    key[1],
+                    window_s=key[2],
+                    process_noise=key[3],
+                    width_noise_rad=key[4],
+                ),
+            )
+            for key, rows in groups.items()
+        }
 
     def reset(self) -> None:
         for _, estimator in self._groups.values():
@@ -253,7 +291,7 @@ class Estimators:
         """(M, slots) rates (a fresh array): new estimates for the lanes with a new `frame` (None: all), held for
         the others."""
         if len(self._groups) == 1 and (frame is None or frame.all()):
-            (_, estimator), = self._groups.values()
+            ((_, estimator),) = self._groups.values()
             self._rate = estimator.update(width, visible)
             return self._rate
         rate = self._rate.copy()

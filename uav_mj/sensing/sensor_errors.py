@@ -15,7 +15,7 @@ kept), which changes no value.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -24,12 +24,19 @@ from uav_mj.randomness import stream
 from uav_mj.scenario import SensorSpec
 from uav_mj.sensing.camera import SensorReading
 
-DRAW_BLOCK = 1024   # control steps of numbers drawn per refill (the same numbers as one draw per step, cheaper)
+DRAW_BLOCK = 1024  # control steps of numbers drawn per refill (the same numbers as one draw per step, cheaper)
 
 
 # The [sensor] keys that perturb measurements (the rest set up the camera and the estimator).
-ERROR_FIELDS = ("bearing_noise_deg", "bearing_bias_deg", "width_noise_deg", "width_bias_deg", "latency_s",
-                "dropout_prob", "size_prior_error_rel")
+ERROR_FIELDS = (
+    "bearing_noise_deg",
+    "bearing_bias_deg",
+    "width_noise_deg",
+    "width_bias_deg",
+    "latency_s",
+    "dropout_prob",
+    "size_prior_error_rel",
+)
 
 
 def active(spec: SensorSpec) -> bool:
@@ -40,8 +47,14 @@ def active(spec: SensorSpec) -> bool:
 class SensorErrors:
     """The errors of M lanes; lane i has `obstacles[i]` obstacles in the first of `slots` slots."""
 
-    def __init__(self, specs: Sequence[SensorSpec], obstacles: Sequence[int], slots: int,
-                 control_period_s: float, seeds: Sequence[int]) -> None:
+    def __init__(
+        self,
+        specs: Sequence[SensorSpec],
+        obstacles: Sequence[int],
+        slots: int,
+        control_period_s: float,
+        seeds: Sequence[int],
+    ) -> None:
         self._n = np.asarray(obstacles, dtype=int)
         self._slots = slots
         self._lag = np.array([round(s.latency_s / control_period_s) for s in specs], dtype=int)
@@ -54,17 +67,23 @@ class SensorErrors:
         m = len(self._n)
         # Only the sources that are on draw; each has its own stream, so that never shifts another's numbers.
         self._streams = [
-            (stream(seed, "bearing_noise") if std > 0.0 else None,
-             stream(seed, "width_noise") if w_std > 0.0 else None,
-             stream(seed, "dropout") if p > 0.0 else None)
-            for seed, (_, std), (_, w_std), p in zip(seeds, self._bearing, self._width, self._dropout)]
-        depth = int(self._lag.max(initial=0)) + 1   # ring of the last lag + 1 readings, per lane
-        self._history = (np.zeros((m, depth, self._slots), dtype=bool), np.zeros((m, depth, self._slots)),
-                         np.zeros((m, depth, self._slots)))
+            (
+                stream(seed, "bearing_noise") if std > 0.0 else None,
+                stream(seed, "width_noise") if w_std > 0.0 else None,
+                stream(seed, "dropout") if p > 0.0 else None,
+            )
+            for seed, (_, std), (_, w_std), p in zip(seeds, self._bearing, self._width, self._dropout)
+        ]
+        depth = int(self._lag.max(initial=0)) + 1  # ring of the last lag + 1 readings, per lane
+        self._history = (
+            np.zeros((m, depth, self._slots), dtype=bool),
+            np.zeros((m, depth, self._slots)),
+            np.zeros((m, depth, self._slots)),
+        )
         shape = (m, DRAW_BLOCK, self._slots)
         self._blocks = (np.zeros(shape), np.zeros(shape), np.ones(shape, dtype=bool))
-        self._k = np.zeros(m, dtype=int)              # each lane's control steps since its start
-        self._k0 = np.full(m, -DRAW_BLOCK)            # each lane's step at its block's start (none drawn yet)
+        self._k = np.zeros(m, dtype=int)  # each lane's control steps since its start
+        self._k0 = np.full(m, -DRAW_BLOCK)  # each lane's step at its block's start (none drawn yet)
         self._changed()
 
     def _changed(self) -> None:
@@ -74,8 +93,11 @@ class SensorErrors:
         self._delayed = bool(self._lag.max(initial=0) > 0)
         # Bearings are wrapped only in the lanes that perturb them (+pi would become -pi in the others).
         self._bearing_lanes = np.array([b != (0.0, 0.0) for b in self._bearing], dtype=bool)[:, None]
-        self._on = (bool(self._bearing_lanes.any()), any(w != (0.0, 0.0) for w in self._width),
-                    any(p > 0.0 for p in self._dropout))
+        self._on = (
+            bool(self._bearing_lanes.any()),
+            any(w != (0.0, 0.0) for w in self._width),
+            any(p > 0.0 for p in self._dropout),
+        )
 
     _LANE_FIELDS = ("_n", "_lag", "_k", "_k0")
 
@@ -96,6 +118,7 @@ class SensorErrors:
 
         def deeper(h: np.ndarray) -> np.ndarray:
             return np.pad(h, ((0, 0), (0, depth - h.shape[1]), (0, 0)))
+
         self._history = tuple(np.concatenate([deeper(a), deeper(b)]) for a, b in zip(self._history, other._history))
         self._blocks = tuple(np.concatenate([a, b]) for a, b in zip(self._blocks, other._blocks))
         for name in self._LANE_FIELDS:
@@ -135,7 +158,7 @@ class SensorErrors:
             depth = self._lag + 1
             now, then = k % depth, (k - self._lag) % depth
             hv[lanes, now], hb[lanes, now], hw[lanes, now] = visible, bearing, width
-            arrived = (k >= self._lag)[:, None]   # the first measurement is still in the pipeline before that
+            arrived = (k >= self._lag)[:, None]  # the first measurement is still in the pipeline before that
             visible = hv[lanes, then] & arrived
             bearing, width = hb[lanes, then], hw[lanes, then]
         # Each error only where some lane has it (a lane without it would add 0 or keep all: no bit changes).
@@ -148,5 +171,6 @@ class SensorErrors:
             width = np.minimum(np.maximum(width + self._blocks[1][lanes, i], 0.0), math.pi)
         # Measurements from the past, truth of the present (metrics and the viewer compare the two); 0 where not
         # visible, as the ideal camera reports.
-        return truth._replace(visible=visible, bearing=np.where(visible, bearing, 0.0),
-                              width=np.where(visible, width, 0.0))
+        return truth._replace(
+            visible=visible, bearing=np.where(visible, bearing, 0.0), width=np.where(visible, width, 0.0)
+        )
