@@ -23,6 +23,12 @@ run: setup
 test: setup
 	$(PY) -m pytest -q
 
+# Lint and types: ruff (rules and format in pyproject.toml) and mypy on the packages; part of `make test`.
+lint: setup
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy
+
 # The edit loop: every test but the slow ones (~2 minutes); `make test` remains the gate.
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow"
