@@ -1,10 +1,10 @@
 """Campaign throughput measures: C1 (2 local workers vs 1) and C2 (Ray vs the local pool, both 2 workers).
 
 All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode) on the episode
-engine through the backends' own code (`run_local`, `run_ray`) with the campaign CLI's default, guided tasks (`backends._chunks`: big
-tasks first, single episodes at the end). Fixed chunks of 4 had left one worker idle for up to a chunk at the end
-(30 ~0.1 s episodes are 8 chunks of ~0.5 s), which measured the tail; single-episode tasks paid Ray's ~10-15 ms
-per-task cost 30 times. C1's one worker is a warm pool of one, as its two are a warm pool of two
+engine through the backends' own code (`run_local`, `run_ray`) with the campaign CLI's default, guided tasks
+(`backends._chunks`: big tasks first, single episodes at the end). Fixed chunks of 4 had left one worker idle for
+up to a chunk at the end (30 ~0.1 s episodes are 8 chunks of ~0.5 s), which measured the tail; single-episode tasks
+paid Ray's ~10-15 ms per-task cost 30 times. C1's one worker is a warm pool of one, as its two are a warm pool of two
 (same code path and IPC; the bench process itself, after the other measures, flew episodes slower than a fresh
 worker, which had put C1 above 2). Pools and Ray are timed warm (started, each worker having flown an episode);
 their start-up, once per campaign, is reported in the explanation.
@@ -22,6 +22,7 @@ import contextlib
 import gc
 import time
 from functools import lru_cache
+from types import ModuleType
 
 from bench.measures import Bench, measure
 from tasks.campaign.backends import local_pool, local_ray, run_local, run_ray
@@ -72,7 +73,7 @@ def _timings(quick: bool) -> dict[str, float]:
     # worker's, which had C1 above 2.)
     pool1 = local_pool(1)
     _time(lambda: run_local(configs[:4], 1, "none", "logs", chunk=1, pool=pool1, engine=ENGINE))
-    ray = None
+    ray: ModuleType | None = None  # the module, if installed
     ray_session = contextlib.ExitStack()
     try:
         for _ in range(rounds):  # C1, Ray not running

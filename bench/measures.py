@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -96,7 +97,7 @@ class Bench:
         return n
 
     @cached_property
-    def core(self) -> dict[str, tuple[float, object]]:
+    def core(self) -> dict[str, tuple[float, Any]]:
         """The episode, the raw mj_step loop and the plain-Python baseline, timed side by side (best of repeats)."""
         return side_by_side(
             self.repeats,
@@ -270,8 +271,9 @@ def sensor_cost_per_frame(b: Bench) -> tuple[float, str]:
     camera.close()
     return per_sensor / per_raw, (
         f"one rendered-camera frame (Camera.read: truth geometry, render {cube.faces} faces of {r}x{r} px, read back "
-        f"the horizon row, decode, extract; a panorama for the recording every 40th frame) {per_sensor * 1e3:.2f} ms vs a raw mjv_updateScene + mjr_render per face "
-        f"+ mjr_readPixels of the whole {cube.width_px}x{cube.height_px} cubemap {per_raw * 1e3:.2f} ms "
+        f"the horizon row, decode, extract; a panorama for the recording every 40th frame) {per_sensor * 1e3:.2f} ms "
+        f"vs a raw mjv_updateScene + mjr_render per face + mjr_readPixels of the whole "
+        f"{cube.width_px}x{cube.height_px} cubemap {per_raw * 1e3:.2f} ms "
         f"({frames} frames along the {TASK} track); the same draw with only the horizon row read back, undecoded: "
         f"{per_row * 1e3:.2f} ms (the sensor's decoding, extraction and panoramas cost "
         f"{(per_sensor / per_row - 1) * 100:+.0f} % on top)"

@@ -58,7 +58,9 @@ NESTED = [("dm_control Physics.step wrapper + warning check", "physics: mj_step 
 
 
 def _cumulative(stats: pstats.Stats, where: str, name: str) -> float:
-    return max((v[3] for (path, _, fn), v in stats.stats.items() if path.endswith(where) and fn == name), default=0.0)
+    # typeshed omits Stats.stats, the raw {(file, line, function): (cc, nc, tt, ct, callers)} table
+    table = stats.stats  # type: ignore[attr-defined]
+    return max((v[3] for (path, _, fn), v in table.items() if path.endswith(where) and fn == name), default=0.0)
 
 
 def _report(title: str, per_step_us: float, stats: pstats.Stats, parts, total_key) -> None:

@@ -53,7 +53,7 @@ def _rates(env_id: str, steps: int, repeats: int) -> tuple[float, float, bool]:
 
         return timed
 
-    timings = {}
+    timings: dict[str, float] = {}
     for _ in range(repeats):  # every round re-resets both (the timed window starts at the same state)
         best = side_by_side(1, vector=run("vector_entry_point"), sync=run("sync"))
         for k, (t, _) in best.items():

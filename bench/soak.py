@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -35,6 +36,7 @@ def random_config(rng: np.random.Generator, i: int) -> dict:
 
     kind = sorted(GENERATORS)[i % len(GENERATORS)]
     course = {"speed": float(rng.uniform(3.0, 6.0))}
+    values: dict[str, Any]
     if kind == "paper_jitter":
         values = {
             **course,

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from controllers import (
     angular_width,
@@ -32,6 +32,14 @@ if TYPE_CHECKING:
     from uav_mj.scenario import Scenario
 
 PRIVILEGED_NOTE = "privileged: sees true ranges and obstacle velocities"
+
+
+class _PrivilegedPolicy(Protocol):
+    """A policy that also takes the lanes' Truth, and says so (uav_mj.kernel)."""
+
+    privileged: bool
+
+    def __call__(self, obs: Observation, truth: Truth) -> SteeringTerms: ...
 
 
 @dataclass(frozen=True)
@@ -65,8 +73,9 @@ class Law:
             def privileged(obs: Observation, truth: Truth, _terms=self.terms) -> SteeringTerms:
                 return _terms(params, obs, truth)
 
-            privileged.privileged = True
-            return privileged
+            policy = cast(_PrivilegedPolicy, privileged)
+            policy.privileged = True
+            return policy
         return lambda obs: self.terms(params, obs)
 
 

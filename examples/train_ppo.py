@@ -14,10 +14,10 @@ new realisation each time.
 
 Evaluation: episode seeds EVAL_SEED0 .. EVAL_SEED0 + eval_seeds - 1 (never drawn in training, whose seeds are
 63-bit random numbers), the same for every policy: PPO acts deterministically in `UavEnv` (reset(seed=k)), the laws
-fly `run_batch` with `Scenario.seed = k` (the same episode: uav_mj.rl.episodes). Each episode's record becomes a row of
-the campaign's metric columns (`tasks.campaign.episode.metrics_row`), and the rows are summarised as a campaign
-table is (`tasks.campaign.summarize`: rates with Wilson intervals, clearance, path excess, paired differences against the
-expansion-rate law on the same seeds).
+fly `run_batch` with `Scenario.seed = k` (the same episode: uav_mj.rl.episodes). Each episode's record becomes a row
+of the campaign's metric columns (`tasks.campaign.episode.metrics_row`), and the rows are summarised as a campaign
+table is (`tasks.campaign.summarize`: rates with Wilson intervals, clearance, path excess, paired differences against
+the expansion-rate law on the same seeds).
 
 Writes OUT/ppo_<task>.zip and OUT/vecnormalize_<task>.pkl (the policy and its normaliser), OUT/comparison.csv (one
 row per policy and seed) and OUT/comparison.md (the table, the training time and steps), and prints the table.

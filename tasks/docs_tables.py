@@ -38,7 +38,7 @@ def _doc(d: Described) -> str:
     return text + (f" (one of {', '.join(f'`{c}`' for c in d.choices)})" if d.choices else "")
 
 
-def _table(header: Sequence[str], rows: list[Sequence[str]]) -> str:
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(
         ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
     )

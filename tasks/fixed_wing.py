@@ -47,7 +47,9 @@ GALLERY = (
 )
 
 DESCRIPTIONS = {
-    "two_obstacles_fixed_wing": "two_obstacles flown by a banking fixed wing (30 deg, tau 0.5 s), camera roll-compensated",
+    "two_obstacles_fixed_wing": (
+        "two_obstacles flown by a banking fixed wing (30 deg, tau 0.5 s), camera roll-compensated"
+    ),
     "two_obstacles_fixed_wing_naive": "two_obstacles_fixed_wing with the rolled camera read naively",
     "forest_unicycle": "a Poisson forest of the fixed-wing study (300 m at 3 m/s, seed 2001), the paper's unicycle",
     "forest_fixed_wing": "forest_unicycle flown by the fixed wing (30 deg, tau 0.5 s), camera roll-compensated",

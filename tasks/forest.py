@@ -56,7 +56,7 @@ def build(
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy=seed, spawn_key=(FOREST_STREAM,))))
     x0, half = length_m / 2.0 - side_m / 2.0, side_m / 2.0
     start, goal = np.zeros(2), np.array([length_m, 0.0])
-    obstacles = []
+    obstacles: list[Obstacle] = []
     while len(obstacles) < count:
         r = float(rng.uniform(radius_min_m, radius_max_m))
         xy = np.array([rng.uniform(x0, x0 + side_m), rng.uniform(-half, half)])

@@ -128,9 +128,12 @@ class HeadOn(Course):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
+        positive("radius_min_m", self.radius_min_m)
+        ordered(self, "radius_min_m", "radius_max_m")
         nonnegative("offset_max_m", self.offset_max_m)
-        fraction("at_min", self.at_min), fraction("at_max", self.at_max), ordered(self, "at_min", "at_max")
+        fraction("at_min", self.at_min)
+        fraction("at_max", self.at_max)
+        ordered(self, "at_min", "at_max")
         room = self.radius_max_m + UAV_RADIUS_M + 1.0
         if self.at_min * self.length_m <= room or (1 - self.at_max) * self.length_m <= room:
             raise ValidationError("at_min", self.at_min, "puts the obstacle on the start or the goal for this length_m")
@@ -160,7 +163,8 @@ class GoalBehind(Course):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
+        positive("radius_min_m", self.radius_min_m)
+        ordered(self, "radius_min_m", "radius_max_m")
         nonnegative("offset_max_m", self.offset_max_m)
         if self.standoff_m <= UAV_RADIUS_M + self.goal_radius_m:
             raise ValidationError(
@@ -198,15 +202,19 @@ class MovingCylinders(Course):
         super().__post_init__()
         if self.count != int(self.count) or not 1 <= self.count <= 20:
             raise ValidationError("count", self.count, "must be a whole number from 1 to 20")
-        positive("radius_min_m", self.radius_min_m), ordered(self, "radius_min_m", "radius_max_m")
-        positive("speed_min_mps", self.speed_min_mps), ordered(self, "speed_min_mps", "speed_max_mps")
+        positive("radius_min_m", self.radius_min_m)
+        ordered(self, "radius_min_m", "radius_max_m")
+        positive("speed_min_mps", self.speed_min_mps)
+        ordered(self, "speed_min_mps", "speed_max_mps")
         if not 0.0 <= self.crossing_min_deg <= self.crossing_max_deg <= 180.0:
             raise ValidationError(
                 "crossing_min_deg",
                 self.crossing_min_deg,
                 "must satisfy 0 <= crossing_min_deg <= crossing_max_deg <= 180",
             )
-        fraction("at_min", self.at_min), fraction("at_max", self.at_max), ordered(self, "at_min", "at_max")
+        fraction("at_min", self.at_min)
+        fraction("at_max", self.at_max)
+        ordered(self, "at_min", "at_max")
         nonnegative("miss_max_m", self.miss_max_m)
         if self.clear_radius_m < UAV_RADIUS_M:
             raise ValidationError("clear_radius_m", self.clear_radius_m, f"must be >= the UAV radius {UAV_RADIUS_M} m")
@@ -272,7 +280,7 @@ def _poisson_cylinders(p: Any, rng: np.random.Generator, moving: bool) -> list[O
     radius = rng.uniform(p.radius_min_m, p.radius_max_m, n)
     heading = rng.uniform(-math.pi, math.pi, n) if moving else np.zeros(n)
     keep = np.hypot(xy[:, 0], xy[:, 1]) > radius + UAV_RADIUS_M
-    obstacles = []
+    obstacles: list[Obstacle] = []
     for i in np.flatnonzero(keep):
         velocity = (
             (p.mover_speed_mps * math.cos(heading[i]), p.mover_speed_mps * math.sin(heading[i]))
@@ -320,7 +328,7 @@ def _build_random_field(p: RandomField, rng: np.random.Generator, name: str) -> 
     area_km2 = p.length_m * 2.0 * p.half_width_m * 1e-6
     n = int(rng.poisson(p.density_per_km2 * area_km2))
     start, goal = np.zeros(2), np.array([p.length_m, 0.0])
-    obstacles = []
+    obstacles: list[Obstacle] = []
     for i in range(n):
         r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
         for _ in range(10_000):  # rejection: uniform over the rectangle minus the clear zones
@@ -341,7 +349,7 @@ def _build_paper_jitter(p: PaperJitter, rng: np.random.Generator, name: str) -> 
     from tasks.paper import SCENARIOS
 
     base = {s.name: s for s in SCENARIOS}[p.base]
-    obstacles = []
+    obstacles: list[Obstacle] = []
     for o in base.obstacles:
         scale = float(rng.uniform(1.0 - p.radius_jitter, 1.0 + p.radius_jitter))
         dx, dy = rng.normal(0.0, p.position_jitter_m, 2) if p.position_jitter_m > 0 else (0.0, 0.0)
@@ -387,7 +395,7 @@ def _build_goal_behind(p: GoalBehind, rng: np.random.Generator, name: str) -> Sc
 
 def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: str) -> Scenario:
     start, goal = np.zeros(2), np.array([p.length_m, 0.0])
-    obstacles = []
+    obstacles: list[Obstacle] = []
     for i in range(int(p.count)):
         r = float(rng.uniform(p.radius_min_m, p.radius_max_m))
         for _ in range(1_000):  # rejection: a cylinder that starts on the start or the goal is redrawn
@@ -421,7 +429,8 @@ def _build_moving_cylinders(p: MovingCylinders, rng: np.random.Generator, name: 
 def _check_poisson(p: BooleanField | MovingField) -> None:
     """The rules a Boolean and a moving field share (field_extent needs the others checked first)."""
     positive("speed", p.speed), positive("goal_radius_m", p.goal_radius_m)
-    positive("radius_min_m", p.radius_min_m), ordered(p, "radius_min_m", "radius_max_m")
+    positive("radius_min_m", p.radius_min_m)
+    ordered(p, "radius_min_m", "radius_max_m")
     nonnegative("density_per_km2", p.density_per_km2)
     x0, x1, w = field_extent(p)
     if p.density_per_km2 * 1e-6 * (x1 - x0) * 2 * w > MAX_EXPECTED_OBSTACLES:

@@ -1,8 +1,8 @@
 """The paper's numbers beside the harness's: `python -m tasks.paper_table [--markdown]`.
 
 Runs the paper's three scenarios under the three laws (geometric camera), twice: as the text states them (Table 1/2
-defaults) and as we reconstruct they were flown (tasks/paper.py, docs/paper.md). Prints, per obstacle, the minimum centre
-distance the paper reports, the one measured here, and the difference.
+defaults) and as we reconstruct they were flown (tasks/paper.py, docs/paper.md). Prints, per obstacle, the minimum
+centre distance the paper reports, the one measured here, and the difference.
 """
 
 from __future__ import annotations

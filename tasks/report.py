@@ -439,8 +439,9 @@ def plot_fixed_wing(families: dict[str, list[dict[str, str]]], sweep: str, path:
                 pts = [cells.get(pick(law, x, comp)) for x in xs]
                 ys = [uni] + pts
                 keep = [i for i, v in enumerate(ys) if v is not None]
+                present = [v for v in ys if v is not None]  # the cells at `keep`
                 for row, metric in ((0, "success"), (1, "clearance")):
-                    values = np.array([ys[i][metric] for i in keep]) * (100.0 if metric == "success" else 1.0)
+                    values = np.array([v[metric] for v in present]) * (100.0 if metric == "success" else 1.0)
                     axes[row, col].plot(
                         positions[keep] + 0.04 * (j - len(laws) / 2),
                         values,

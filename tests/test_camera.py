@@ -1,6 +1,6 @@
-"""The rendered spherical camera (uav_mj/sensing/cubemap.py) against geometric truth: width and bearing accuracy in pixels at
-50-1500 m, at face centres, face edges and the +-180 deg seam; occlusion and partial occlusion; an obstacle split
-across two faces; the ring geometry and the extraction on synthetic rows (no GL); GL failures as one line.
+"""The rendered spherical camera (uav_mj/sensing/cubemap.py) against geometric truth: width and bearing accuracy in
+pixels at 50-1500 m, at face centres, face edges and the +-180 deg seam; occlusion and partial occlusion; an obstacle
+split across two faces; the ring geometry and the extraction on synthetic rows (no GL); GL failures as one line.
 
 Pixels: errors are expressed in the local angular pixel size at the silhouette's edges (a cubemap column spans 2/R rad
 at a face centre and 1/R at a face edge). Sub-pixel placements are stratified over one pixel, so a bias is a bias and

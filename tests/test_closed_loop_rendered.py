@@ -4,7 +4,8 @@ distance it keeps with the geometric camera.
 
 CI budget: the three scenarios fly at 128 px per face and 2 Hz (~2 250 frames each); one `heavy` variant flies the
 defaults (256 px, 5 Hz, least squares) on two_obstacles (~5 600 frames). The paper's finite difference on rendered
-widths is *not* asserted to work: it does not (docs/camera.md, "Estimators"; it passes 34-55 % off the geometric distances).
+widths is *not* asserted to work: it does not (docs/camera.md, "Estimators"; it passes 34-55 % off the geometric
+distances).
 """
 
 from __future__ import annotations

@@ -115,7 +115,8 @@ def test_a_steady_bank_flies_the_coordinated_turn_radius(speed, bank):
 
 
 def test_an_unsaturated_bank_turns_at_the_commanded_rate():
-    """psi_ddot = 0.05 rad/s^2 for 2 s: psi_dot_d = 0.1 rad/s, phi = atan(V psi_dot_d / g) = 8.7 deg, R = V/psi_dot_d."""
+    """psi_ddot = 0.05 rad/s^2 for 2 s: psi_dot_d = 0.1 rad/s, phi = atan(V psi_dot_d / g) = 8.7 deg,
+    R = V/psi_dot_d."""
     record = fly_open(fixed_wing(15.0), lambda t: 0.05 if t < 2.0 - 1e-9 else 0.0)
     steady = record.time > 15.0
     phi = float(record.bank[steady].mean())

@@ -28,6 +28,7 @@ world's: 13 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from typing import cast
 
 import numpy as np
 
@@ -63,7 +64,7 @@ def iter_batch(
     scenarios = list(scenarios)
     if is_single_policy(policies):
         policies = [policies] * len(scenarios)
-    policies = list(policies)
+    policies = list(cast(Sequence[PolicySpec], policies))  # one per scenario (a single one was repeated above)
     if len(policies) != len(scenarios):
         raise ValueError(
             f"got {len(scenarios)} scenarios but {len(policies)} policies: pass one policy, or one per scenario"

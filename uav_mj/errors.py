@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 
 class UavMjError(Exception):
     """Base of every error uav-mj raises on purpose."""
@@ -25,11 +27,11 @@ class GLUnavailableError(UavMjError):
     """No OpenGL backend could start, so the rendered camera cannot run. The CLI prints it as one line, exit 2."""
 
 
-def unknown_key(field: str, key: str, allowed: object) -> ValidationError:
+def unknown_key(field: str, key: str, allowed: Collection[str]) -> ValidationError:
     """The error for a key nobody reads: typos must never be ignored."""
     choices = ", ".join(sorted(allowed)) if allowed else "(none)"
     return ValidationError(f"{field}.{key}" if field else key, key, f"unknown key; allowed keys: {choices}")
 
 
-def unknown_choice(field: str, value: object, choices: object) -> ValidationError:
+def unknown_choice(field: str, value: object, choices: Collection[str]) -> ValidationError:
     return ValidationError(field, value, "must be one of: " + ", ".join(sorted(choices)))

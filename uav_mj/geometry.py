@@ -3,17 +3,25 @@
 from __future__ import annotations
 
 import math
+from typing import overload
 
 import numpy as np
 
 _max = np.maximum.reduce  # ndarray.max without its Python wrapper (wrap_angle runs several times a step)
 
 
+@overload
+def wrap_angle(a: float) -> float: ...
+@overload
+def wrap_angle(a: np.ndarray) -> np.ndarray: ...
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap to [-pi, pi), exactly odd (wrap(-a) == -wrap(a) bit for bit, except at +-pi itself).
 
     a - 2 pi round(a / 2 pi) is odd because round-half-to-even is; the classic (a + pi) % 2 pi - pi rounds a + pi and
     breaks mirror symmetry in the last bit for about one angle in eight.
+
+    A 0-d array (one lane's scalar, as an environment returns it) comes back as a float, which numpy's operations
+    take as a 0-d array: typed as an array, as the laws that pass one on use it.
     """
     if isinstance(a, np.ndarray) and a.ndim == 0:
         a = float(a)
@@ -26,13 +34,13 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
             return math.nan
         w = a - math.tau * round(a / math.tau) + 0.0
         return -math.pi if w >= math.pi else w
-    a = np.asarray(a)
-    if a.size and _max(np.abs(a), axis=None) < np.pi:
+    x = np.asarray(a)
+    if x.size and _max(np.abs(x), axis=None) < np.pi:
         # Already wrapped (the usual case: bearings from arctan2, small offsets): the reduction below would give
-        # a + 0.0 exactly, so skip it.
-        return a + 0.0
-    w = a - math.tau * np.rint(a / math.tau)  # np.rint: np.round's zero-decimals kernel, without its dispatch
-    return np.where(w >= np.pi, -np.pi, w)
+        # x + 0.0 exactly, so skip it.
+        return x + 0.0
+    wrapped = x - math.tau * np.rint(x / math.tau)  # np.rint: np.round's zero-decimals kernel, without its dispatch
+    return np.where(wrapped >= np.pi, -np.pi, wrapped)
 
 
 def segment_distance(a: np.ndarray, b: np.ndarray, centres: np.ndarray) -> np.ndarray:

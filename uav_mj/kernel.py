@@ -23,7 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from time import perf_counter
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -57,6 +57,8 @@ Policy = Callable[[Observation], SteeringTerms]
 # callable with `privileged = True`, or a law with `privileged = True`) also takes the lanes' Truth:
 # `policy(obs, truth)`, `law.terms(params, obs, truth)`.
 PolicySpec = Policy | tuple[Any, Any]
+# What `Steering` calls: a Policy, or a privileged one that also takes the lanes' Truth.
+_LaneFn = Callable[..., SteeringTerms]
 
 
 @dataclass
@@ -134,9 +136,10 @@ class Steering:
     """
 
     def __init__(self, policies: Sequence[PolicySpec]) -> None:
-        self._fns: dict[Any, Policy] = {}
+        self._fns: dict[Any, _LaneFn] = {}
         self._privileged: dict[Any, bool] = {}
         self._keys: list[Any] = []
+        self._groups: list[tuple[Any, np.ndarray | None]] = []  # (key, its lanes; None: the only group, all lanes)
         self.seconds: np.ndarray | float = 0.0
         self.extend(policies)
 
@@ -174,20 +177,25 @@ class Steering:
         damping, goal, obstacles = np.empty(m), np.empty(m), np.empty((m, slots))
         seconds = np.empty(m)
         for key, rows in self._groups:
+            assert rows is not None  # several groups: each has its lanes
             fn, obs = self._fns[key], observation.take(rows)
             start = perf_counter()
-            terms = fn(obs, truth.take(rows)) if self._privileged[key] else fn(obs)
+            if self._privileged[key]:
+                assert truth is not None  # checked above
+                terms = fn(obs, truth.take(rows))
+            else:
+                terms = fn(obs)
             seconds[rows] = (perf_counter() - start) / len(rows)
             damping[rows], goal[rows], obstacles[rows] = terms.damping, terms.goal, terms.obstacles
         self.seconds = seconds
         return SteeringTerms(damping=damping, goal=goal, obstacles=obstacles)
 
 
-def is_single_policy(policies: Any) -> bool:
+def is_single_policy(policies: Any) -> TypeGuard[PolicySpec]:
     return callable(policies) or (isinstance(policies, tuple) and len(policies) == 2 and hasattr(policies[0], "terms"))
 
 
-def _policy(spec: PolicySpec) -> tuple[Any, Policy, bool]:
+def _policy(spec: PolicySpec) -> tuple[Any, _LaneFn, bool]:
     """(grouping key, the policy as a function, whether it takes the truth)."""
     if callable(spec):
         return ("policy", id(spec)), spec, bool(getattr(spec, "privileged", False))
@@ -213,6 +221,16 @@ class Kernel:
     """The control step of M lanes. Call order: `start`, `sense`; then per control step `command`, (the front steps
     the physics), `finish_step`, `sense`, `judge`. `select` drops lanes whose episode ended; `extend` adds lanes of
     new episodes, which then fly on from the kernel's current step with their own step counts."""
+
+    # The running lanes' state as last sensed (set by `sense`, which every front calls right after `start`).
+    position: np.ndarray  # (M, 2) m
+    velocity: np.ndarray  # (M, 2) m/s, ground velocity
+    centres: np.ndarray  # (M, S, 2) m, the obstacles' centres now
+    observation: Observation
+    reading: SensorReading
+    # (position, centres, observation) of the state before (None until a step has been flown): what `judge` compares.
+    _previous: tuple[np.ndarray, np.ndarray, Observation] | None
+    wind_velocity: tuple[np.ndarray, np.ndarray]  # m/s, (east, north) over the next step
 
     def __init__(
         self,
@@ -275,8 +293,8 @@ class Kernel:
         self.ids = np.arange(m)  # each running lane's episode, numbered in the order they started
         self.record = RecordBuffer(self.scenarios, self.slots)
         self.outcome: list[str | None] = [None] * m
-        self.position = self.centres = self.observation = self.velocity = None
-        self.wind_velocity = (np.zeros(m), np.zeros(m))  # m/s, (east, north) over the next step
+        self._previous = None
+        self.wind_velocity = (np.zeros(m), np.zeros(m))
         if self._wind is not None:
             self._wind.reset(c.seed.tolist())
             self._apply_wind(ctrl, cos, sin, c.start)
@@ -291,7 +309,8 @@ class Kernel:
         """Read the camera, apply the sensor errors, estimate theta_dot, observe; the state row of step k. `act`
         (M, na): the actuators' activations, needed by the fixed wing (its turn-rate command)."""
         L, c = self.layout, self.lanes
-        self._previous = (self.position, self.centres, self.observation)  # what `judge` compares with
+        if self.step:  # what `judge` compares with (the first sense of an episode has no state before)
+            self._previous = (self.position, self.centres, self.observation)
         q, v = qpos[:, L.qpos_adr], qvel[:, L.dof_adr]
         self.position, velocity, yaw = q[:, :2], v[:, :2], q[:, 2]
         self.velocity = velocity
@@ -374,6 +393,7 @@ class Kernel:
     def _apply_wind(self, ctrl: np.ndarray, cos: np.ndarray, sin: np.ndarray, position: np.ndarray) -> None:
         """Servo targets = airspeed + wind in the body frame, so the ground track is air velocity + wind."""
         L = self.layout
+        assert self._wind is not None  # called only when some lane has wind
         wx, wy = self._wind.velocity(self.k, self.k * self.period, position, cos, sin)
         ctrl[:, L.airspeed] = self.lanes.airspeed + cos * wx + sin * wy
         ctrl[:, L.sideslip] = -sin * wx + cos * wy
@@ -404,6 +424,7 @@ class Kernel:
             reward   = progress - 1 (inside any safety zone) + 100 (goal reached) - 100 (collision)
         """
         c = self.lanes
+        assert self._previous is not None, "judge follows a step: command, finish_step, sense"
         previous, previous_centres, previous_obs = self._previous
         position, goal_distance, true_distance = (
             self.position,
@@ -453,7 +474,8 @@ class Kernel:
             self._errors.select(rows)
         if self._wind is not None:
             self._wind.select(rows)
-        self.wind_velocity = tuple(w[rows] for w in self.wind_velocity)
+        wx, wy = self.wind_velocity
+        self.wind_velocity = (wx[rows], wy[rows])
         self._turn_rate_before = self._turn_rate_before[rows]
         self.position, self.centres, self.velocity = self.position[rows], self.centres[rows], self.velocity[rows]
         self.observation = self.observation.take(rows)
@@ -487,7 +509,8 @@ class Kernel:
         self.record.keep(self.ids)
         self.k = np.concatenate([self.k, other.k])
         self.outcome += other.outcome
-        self.wind_velocity = tuple(np.concatenate(pair) for pair in zip(self.wind_velocity, other.wind_velocity))
+        (wx, wy), (other_wx, other_wy) = self.wind_velocity, other.wind_velocity
+        self.wind_velocity = (np.concatenate((wx, other_wx)), np.concatenate((wy, other_wy)))
         self.position = np.concatenate([self.position, other.position])
         self.centres = np.concatenate([self.centres, other.centres])
         self.velocity = np.concatenate([self.velocity, other.velocity])

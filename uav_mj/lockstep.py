@@ -130,6 +130,7 @@ class Lockstep:
         """The fixed wing: its inner loop sets the servo targets before every physics step (world.autopilot_step,
         the sequence of world.UavPhysics)."""
         b, qpos, act, ctrl = self.batch, self.qpos, self.act, self.ctrl
+        assert act is not None  # a fixed wing binds its activations
         autopilot = self.autopilot.take(cols)
         try:
             for _ in range(self.substeps):

@@ -364,10 +364,10 @@ def _validate(s: Scenario) -> None:
         positive(f"{where}.radius", o.radius, "m")
         if o.estimated_radius is not None:
             positive(f"{where}.estimated_radius", o.estimated_radius, "m")
-        name(f"{where}.name", o.name)
-        if o.name in seen:
-            raise ValidationError(f"{where}.name", o.name, "must be unique among obstacles")
-        seen.add(o.name)
+        obstacle_name = name(f"{where}.name", o.name)
+        if obstacle_name in seen:
+            raise ValidationError(f"{where}.name", obstacle_name, "must be unique among obstacles")
+        seen.add(obstacle_name)
         if math.dist(o.position, u.start) <= o.radius + u.radius:
             raise ValidationError(
                 f"{where}.position",

@@ -23,7 +23,7 @@ from dm_control.mujoco.wrapper import MjModel as DmMjModel
 
 from uav_mj.fixed_wing import GRAVITY, Autopilot  # noqa: F401 (GRAVITY: re-exported)
 from uav_mj.fixed_wing import turn_rate_limit as coordinated_turn_rate
-from uav_mj.scenario import Scenario
+from uav_mj.scenario import Obstacle, Scenario
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
 
@@ -125,12 +125,14 @@ class World:
         return physics
 
 
-def may_reach_turn_limit(turn_rate: np.ndarray, limit: np.ndarray, max_change: np.ndarray, nstep: int) -> bool:
+def may_reach_turn_limit(
+    turn_rate: np.ndarray | float, limit: np.ndarray | float, max_change: np.ndarray | float, nstep: int
+) -> bool:
     """Whether any |psi_dot| could pass its limit within nstep physics steps (each changes it by <= max_change)."""
     return bool((np.abs(turn_rate) + max_change * nstep > limit).any())
 
 
-def clamp_turn_rate(turn_rate: np.ndarray, limit: np.ndarray) -> np.ndarray:
+def clamp_turn_rate(turn_rate: np.ndarray | float, limit: np.ndarray | float) -> np.ndarray:
     """The coordinated-turn limit: |psi_dot| <= limit (NaN passes, for MuJoCo's checks to report)."""
     return np.where(np.abs(turn_rate) > limit, np.copysign(limit, turn_rate), turn_rate)
 
@@ -181,6 +183,7 @@ class UavPhysics(dm_mujoco.Physics):
         """The inner loop runs between physics steps, as the autopilot of a real aircraft runs at its own loop rate:
         before every step the servo targets are set from the state (uav_mj.batch sets them before every mj_step of
         its lanes, the same sequence)."""
+        assert self.autopilot is not None  # step() calls this for a fixed wing only
         layout, autopilot = self.autopilot
         m, d = self.model.ptr, self.data.ptr
         qpos, act, ctrl = d.qpos[None], d.act[None], d.ctrl[None]
@@ -219,11 +222,20 @@ def turn_rate_limit(scenario: Scenario) -> float:
     return math.inf if bank is None else coordinated_turn_rate(bank, scenario.uav.speed)
 
 
+def _find(parent: ET.Element, path: str) -> ET.Element:
+    """The element at `path` under `parent`, which the model file has."""
+    found = parent.find(path)
+    assert found is not None, f"the model has no {path}"
+    return found
+
+
 def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
     """The MJCF of `uav.xml` restructured for the fixed wing (see the module docstring; models/README.md)."""
     root = ET.parse(path).getroot()
-    uav = root.find(f".//body[@name='{UAV_BODY}']")
-    inertial = uav.find("inertial")
+    uav = _find(root, f".//body[@name='{UAV_BODY}']")
+    inertial = _find(uav, "inertial")
+    diaginertia = inertial.get("diaginertia")
+    assert diaginertia is not None, "the model's UAV inertial has no diaginertia"
     airframe = ET.Element("body", name=AIRFRAME)
     # Positive roll = left wing down: the bank into a counter-clockwise (psi_dot > 0) turn, the heading's sense.
     ET.SubElement(airframe, "joint", name=ROLL, type="hinge", axis="-1 0 0")
@@ -233,7 +245,7 @@ def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
         pos=inertial.get("pos", "0 0 0"),
         quat=inertial.get("quat", "1 0 0 0"),
         mass=repr(NOMINAL_INERTIA),
-        diaginertia=inertial.get("diaginertia"),
+        diaginertia=diaginertia,
     )
     inertial.set("diaginertia", " ".join([repr(NOMINAL_INERTIA)] * 3))  # the heading frame keeps the mass only
     for child in list(uav):
@@ -241,8 +253,8 @@ def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
             uav.remove(child)
             airframe.append(child)
     uav.append(airframe)
-    actuators = root.find("actuator")
-    yaw = actuators.find(f"general[@name='{YAW}']")
+    actuators = _find(root, "actuator")
+    yaw = _find(actuators, f"general[@name='{YAW}']")
     yaw.set("dyntype", "integrator")  # act = psi_dot_d = integral of the commanded psi_ddot; no force of its own
     yaw.set("gainprm", "0")
     yaw.set("actlimited", "true")
@@ -254,6 +266,12 @@ def fixed_wing_xml(path: Path = MODEL_PATH) -> str:
 def _velocity_servo(model: mujoco.MjModel, actuator: str, kv: float) -> None:
     a = model.actuator(actuator)
     a.gainprm[0], a.biasprm[2] = kv, -kv
+
+
+def _name(o: Obstacle) -> str:
+    """An obstacle's name (a Scenario names every obstacle: obstacle_<n> by default)."""
+    assert o.name is not None
+    return o.name
 
 
 def build(scenario: Scenario) -> World:
@@ -269,10 +287,10 @@ def build(scenario: Scenario) -> World:
         parent, z = spec.worldbody, OBSTACLE_HEIGHT_M / 2
         if o.moving:
             parent = spec.worldbody.add_body(
-                name=obstacle_geom_name(o.name), mocap=True, pos=[o.position[0], o.position[1], 0.0]
+                name=obstacle_geom_name(_name(o)), mocap=True, pos=[o.position[0], o.position[1], 0.0]
             )
         parent.add_geom(
-            name=obstacle_geom_name(o.name),
+            name=obstacle_geom_name(_name(o)),
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[o.radius, OBSTACLE_HEIGHT_M / 2, 0.0],
             pos=[0.0, 0.0, z] if o.moving else [o.position[0], o.position[1], z],
@@ -327,15 +345,15 @@ def build(scenario: Scenario) -> World:
         actuator_airspeed=model.actuator(AIRSPEED).id,
         actuator_sideslip=model.actuator(SIDESLIP).id,
         actuator_yaw=model.actuator(YAW).id,
-        obstacle_geoms=np.array([model.geom(obstacle_geom_name(o.name)).id for o in scenario.obstacles], dtype=int),
+        obstacle_geoms=np.array([model.geom(obstacle_geom_name(_name(o))).id for o in scenario.obstacles], dtype=int),
         obstacle_xy=np.array([o.position for o in scenario.obstacles], dtype=float).reshape(-1, 2),
         obstacle_radius=np.array([o.radius for o in scenario.obstacles], dtype=float),
         obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
-        obstacle_names=tuple(o.name for o in scenario.obstacles),
+        obstacle_names=tuple(_name(o) for o in scenario.obstacles),
         obstacle_velocity=np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 2),
         obstacle_mocap=np.array(
             [
-                model.body_mocapid[model.body(obstacle_geom_name(o.name)).id] if o.moving else -1
+                model.body_mocapid[model.body(obstacle_geom_name(_name(o))).id] if o.moving else -1
                 for o in scenario.obstacles
             ],
             dtype=int,

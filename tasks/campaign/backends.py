@@ -42,7 +42,8 @@ def _chunks(
 
 def local_pool(workers: int) -> ProcessPoolExecutor:
     """The local backend's worker pool. forkserver: workers start from a clean interpreter, never a fork of a
-    process holding MuJoCo/GL state. Each worker exits when this process does, however it dies (tasks/campaign/lifetime.py)."""
+    process holding MuJoCo/GL state. Each worker exits when this process does, however it dies
+    (tasks/campaign/lifetime.py)."""
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("forkserver"),
@@ -87,7 +88,7 @@ def run_local(
             yield from run_configs(part, record, record_dir, engine)
         return
     own = pool is None
-    pool = local_pool(workers) if own else pool
+    pool = local_pool(workers) if pool is None else pool
     try:
         # as_completed: each result is handed on as it finishes, in one pass over the futures (waiting on the whole
         # pending set per result re-registers a waiter on every future each time: quadratic in the chunk count).

@@ -27,7 +27,9 @@ KEY_COLUMNS = ("id", "generator", "kind", "level", "seed", "law")
 
 
 def columns(configs: Iterable[dict[str, Any]]) -> list[str]:
-    gen, law, dist = set(), set(), set()
+    gen: set[str] = set()
+    law: set[str] = set()
+    dist: set[str] = set()
     fixed_wing = False
     for c in configs:
         gen.update(c["gen"])

@@ -119,12 +119,12 @@ def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
         params = _table(f"{where}.params", g.get("params", {}))
         sweep = []
         for key, value in params.items():
-            values = value if isinstance(value, list) else [value]
-            if not values:
+            swept = value if isinstance(value, list) else [value]
+            if not swept:
                 raise ValidationError(f"{where}.params.{key}", value, "a sweep needs at least one value")
-            if len({repr(v) for v in values}) != len(values):
+            if len({repr(v) for v in swept}) != len(swept):
                 raise ValidationError(f"{where}.params.{key}", value, "a sweep must not repeat a value")
-            sweep.append((key, tuple(values)))
+            sweep.append((key, tuple(swept)))
         entry = GeneratorEntry(kind, label, tuple(sweep))
         for combo in _combos(entry):  # every combination, checked whole (some rules span fields)
             make_params(kind, combo, f"{where}.params")

@@ -166,13 +166,14 @@ def render(summary: tuple[list[Group], list[Paired]], markdown: bool = False) ->
 
 def rate_series(
     rows: list[dict[str, str]], x_column: str, rate: str = "success", where: dict[str, str] | None = None
-) -> dict[str, list[tuple[float, Interval]]]:
-    """Per law: (x, Wilson interval of `rate`) over the values of `x_column`, for rows matching `where`."""
+) -> dict[str, list[tuple[float | str, Interval]]]:
+    """Per law: (x, Wilson interval of `rate`) over the values of `x_column`, for rows matching `where` (x a number
+    where the column holds one, else its text; numbers first)."""
     sel = [r for r in rows if all(r.get(k) == v for k, v in (where or {}).items())]
     out: dict[str, dict[str, list[dict[str, str]]]] = defaultdict(lambda: defaultdict(list))
     for r in sel:
         out[r["law"]][r[x_column]].append(r)
-    series: dict[str, list[tuple[float, Interval]]] = {}
+    series: dict[str, list[tuple[float | str, Interval]]] = {}
     for law, by_x in out.items():
         pts = []
         for x, rs in by_x.items():

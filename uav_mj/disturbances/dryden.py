@@ -122,7 +122,11 @@ class Dryden:
         w1, w2 = (float(x) for x in self._xw)
         su, sv1, sv2, sw1, sw2 = [], [], [], [], []  # the state at each sample, component by component
         for eu, ev1, ev2, ew1, ew2 in zip(nu, nv1, nv2, nw1, nw2):
-            su.append(xu), sv1.append(v1), sv2.append(v2), sw1.append(w1), sw2.append(w2)
+            su.append(xu)
+            sv1.append(v1)
+            sv2.append(v2)
+            sw1.append(w1)
+            sw2.append(w2)
             xu = au * xu + eu
             v1, v2 = v11 * v1 + v12 * v2 + ev1, v21 * v1 + v22 * v2 + ev2
             w1, w2 = w11 * w1 + w12 * w2 + ew1, w21 * w1 + w22 * w2 + ew2

@@ -23,6 +23,7 @@ def turbulence_params(wind: Wind) -> DrydenParams | None:
     if wind.turbulence == "none":
         return None
     if wind.turbulence == "custom":
+        assert wind.sigma_mps is not None and wind.length_m is not None  # required by custom (scenario validation)
         (su, sv), (lu, lv) = wind.sigma_mps, wind.length_m
         return DrydenParams(su, sv, sv, lu, lv, lv)
     return low_altitude(wind.turbulence, wind.altitude_m)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -192,7 +193,7 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
     start = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
     velocity = np.array([o.velocity for o in s.obstacles], dtype=float).reshape(-1, 2)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
-    state = dict(
+    state: dict[str, Any] = dict(
         min_distance=np.full(n, np.inf),
         best=np.full(n, np.inf),
         closest=np.zeros(n, dtype=int),
@@ -211,8 +212,8 @@ def path_geometry(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M, neare
         sample = np.unique(np.append(np.arange(0, t, SAMPLE_ROWS), t - 1))
         upper, per = np.full(n, np.inf), max(1, GEOMETRY_CHUNK // n)
         for j in range(0, len(sample), per):
-            rows = sample[j : j + per]
-            rel = xy[rows, None, :] - record.centres_at(rows)
+            picked = sample[j : j + per]
+            rel = xy[picked, None, :] - record.centres_at(picked)
             upper = np.minimum(upper, np.hypot(rel[..., 0], rel[..., 1]).min(axis=0))
         later = []
         for a in range(0, t, PRUNED_ROWS):
@@ -285,7 +286,8 @@ def _block(
     t = len(record.time)
     rows = slice(a, min(e + 1, t))
     every = chosen is None
-    chosen = np.arange(len(radii)) if every else chosen
+    if chosen is None:
+        chosen = np.arange(len(radii))
     m = len(chosen)
     centres = record.centres_at(rows, slice(None) if every else chosen)
     rel = record.xy[rows, None, :] - centres  # (R, m, 2): the UAV seen from each centre
@@ -321,7 +323,9 @@ def _block(
 def nearest_clearance(record: EpisodeRecord) -> np.ndarray:
     """(T,) m: at each row, the UAV centre's distance to the nearest obstacle surface (the camera's true distances
     minus the radii, from the path: every obstacle, in a big world too); inf without obstacles."""
-    return path_geometry(record, nearest=True).nearest
+    nearest = path_geometry(record, nearest=True).nearest
+    assert nearest is not None  # asked for
+    return nearest
 
 
 def _sides(record: EpisodeRecord, closest: np.ndarray) -> list[str]:
@@ -402,7 +406,8 @@ def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> Episode
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
         obstacles=tuple(
-            ObstacleMetrics(o.name, float(d), float(c), side, perception(record, i))
+            # cast: a Scenario names every obstacle (Scenario.__post_init__)
+            ObstacleMetrics(cast(str, o.name), float(d), float(c), side, perception(record, i))
             for i, (o, d, c, side) in enumerate(zip(s.obstacles, path.min_distance, clearance, sides))
         ),
         min_ttc_s=path.min_ttc,

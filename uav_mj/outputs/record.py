@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -243,7 +244,7 @@ class EpisodeRecord:
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
-        return tuple(o.name for o in self.scenario.obstacles)
+        return tuple(cast(str, o.name) for o in self.scenario.obstacles)  # a Scenario names every obstacle
 
     @property
     def sparse(self) -> bool:
@@ -267,7 +268,7 @@ class EpisodeRecord:
         """Obstacle i's stored rows and those rows' values of `fields`: every row of a dense record; the rows where
         it mattered of a big world's (anything else is the default an unseen obstacle has)."""
         if self.sparse:
-            rows = self.visible.entries(i)[0]
+            rows = cast(ObstacleSeries, self.visible).entries(i)[0]
             return rows, {f: getattr(self, f).entries(i)[1] for f in fields}
         return np.arange(len(self.time)), {f: getattr(self, f)[:, i] for f in fields}
 
@@ -343,6 +344,10 @@ class RecordBuffer:
         self.law_timed = np.zeros(len(self.scenarios), dtype=bool)  # whether a law was timed at all
         self._camera: list[list[tuple[float, np.ndarray]]] = [[] for _ in self.scenarios]
         self._finished: set[int] = set()
+        # Where the kernel writes the running lanes in the newest block: per-step fields at `cols`, per-obstacle
+        # fields at `flat` (slice(None): every column).
+        self.cols: slice | np.ndarray
+        self.flat: slice | np.ndarray
         self._set_running(np.arange(len(self.scenarios)))
 
     def _set_running(self, running: np.ndarray, columns: bool = True) -> None:
@@ -510,7 +515,7 @@ class RecordBuffer:
 
     def _record(self, episode: int, outcome: str, error: str | None) -> EpisodeRecord:
         s = self.scenarios[episode]
-        cut = {}
+        cut: dict[str, Any] = {}  # the record's arrays (ObstacleSeries for a big world's per-obstacle fields)
         pieces = list(self._pieces(episode))
         for f in (*_PER_STEP, "xy"):
             cut[f] = np.concatenate([b.arrays[f][lo:hi, column] for b, lo, hi, column in pieces])

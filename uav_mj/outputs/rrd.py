@@ -94,9 +94,10 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, Literal, Self, cast
 
 import numpy as np
+import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -159,7 +160,7 @@ def law_colour(law: str, index: int = 0) -> tuple[int, int, int]:
     return _LAW_COLOURS.get(law, _OTHER_LAW_COLOURS[index % len(_OTHER_LAW_COLOURS)])
 
 
-def _display(xy: np.ndarray) -> np.ndarray:
+def _display(xy: npt.ArrayLike) -> np.ndarray:
     """World (x east, y north) -> Rerun 2D display coordinates (y down), so north is up on screen."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     return np.column_stack([xy[:, 0], -xy[:, 1]])
@@ -351,8 +352,9 @@ def _episode_series(
     apart = law is not None and len(s.obstacles) <= _PER_OBSTACLE_PLOTS
     for j, i in enumerate(shown):
         o = s.obstacles[i]
+        name = cast(str, o.name)  # a Scenario names every obstacle
         c = own if apart else _shade(own, j) if law else _colour(j)
-        who = (law if apart else f"{law} · {o.name}") if law else o.name
+        who = (law if apart else f"{law} · {name}") if law else name
         seen = record.visible[:, i]
         for quantity, estimate, truth in (
             ("bearing", record.bearing, record.true_bearing),
@@ -390,12 +392,14 @@ def _episode_series(
         if not law:
             smooth(f"state/clearance/{o.name}", "clearance", who, c, record.true_distance[:, i] - o.radius)
     if (law or few) and s.obstacles:  # one line per law, or for the obstacles not shown: the nearest surface
+        nearest = (geometry or path_geometry(record, nearest=True)).nearest
+        assert nearest is not None  # a geometry with nearest=True
         smooth(
             "state/clearance/nearest",
             "clearance",
             law or f"nearest of all {len(s.obstacles)}",
             own if law else _GREY,
-            (geometry or path_geometry(record, nearest=True)).nearest,
+            nearest,
         )
     if s.obstacles and len(t) and not law:
         out.append(
@@ -651,7 +655,7 @@ def _log_scene(
         colours = _obstacle_colours(len(obstacles), shown) if uav_colours is None else [_GREY] * len(obstacles)
         labels = [_obstacle_label(o) for o in obstacles]
         on_circles = live and moving
-        style = dict(
+        style: dict[str, Any] = dict(
             half_sizes=np.column_stack([r, r]), colors=colours, line_radii=_LINE, labels=labels, show_labels=on_circles
         )
         rec.log(
@@ -668,7 +672,7 @@ def _log_scene(
             anchors = _display(np.array([obstacles[i].position for i in named]).reshape(-1, 2)) + _label_offsets(
                 scenario, paths, frame, which
             )
-            label_style = dict(
+            label_style: dict[str, Any] = dict(
                 colors=[colours[i] for i in named],
                 radii=rr.components.Radius.ui_points(0.1),
                 labels=[labels[i] for i in named],
@@ -781,7 +785,7 @@ def _log_camera_ticks(rec: rr.RecordingStream) -> None:
         rr.LineStrips2D(strips, colors=[_GREY], radii=_THIN),
         rr.Points2D(
             positions=[[xi, _PANORAMA_H + 5] for xi, a in zip(x, az) if a in names],
-            labels=[names[a] for a in az if a in names],
+            labels=[names[int(a)] for a in az if a in names],
             colors=[_GREY],
             radii=rr.components.Radius.ui_points(0.1),
             show_labels=True,
@@ -927,7 +931,7 @@ def _send_moving_obstacles(
             [_display(centres[:, i]) for i in moving],
             colors=[_muted(_colour(i)) for i in moving],
             radii=_THIN,
-            labels=[obstacles[i].name for i in moving],
+            labels=[cast(str, obstacles[i].name) for i in moving],  # a Scenario names every obstacle
             show_labels=False,
         ),
         static=True,
@@ -998,6 +1002,9 @@ def _y_range(series: Sequence[_Series]) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
+_Corner = Literal["LeftBottom", "LeftTop", "RightBottom", "RightTop"]  # rrb.PlotLegend corners: _legend_and_range
+
+
 def _legend_and_range(
     series: Sequence[_Series], end_s: float, plot_px: tuple[float, float]
 ) -> tuple[str, tuple[float, float] | None]:
@@ -1041,7 +1048,8 @@ def _legend_and_range(
             new = (min(new[0], lo), new[1])
         if best is None or new[1] - new[0] < best[1][1] - best[1][0]:
             best = (corner, new)
-    return best  # type: ignore[return-value]
+    assert best is not None  # four corners tried
+    return best
 
 
 def _plot_title(key: str, compare: bool) -> str:
@@ -1067,7 +1075,7 @@ def _plots(series: Sequence[_Series], end_s: float, plot_px: tuple[float, float]
             end=rrb.TimeRangeBoundary.absolute(seconds=end_s * (1 + _X_MARGIN)),
         )
     )
-    views = []
+    views: list[rrb.View] = []
     for key in keys:
         members = by_plot[key]
         corner, y_range = _legend_and_range(members, end_s, plot_px)
@@ -1078,7 +1086,7 @@ def _plots(series: Sequence[_Series], end_s: float, plot_px: tuple[float, float]
                 contents=[x.entity for x in members],
                 axis_x=time_axis,
                 axis_y=rrb.ScalarAxis(range=y_range) if y_range else None,
-                plot_legend=rrb.PlotLegend(corner=corner, visible=True),
+                plot_legend=rrb.PlotLegend(corner=cast(_Corner, corner), visible=True),
             )
         )
     return views
@@ -1141,7 +1149,7 @@ def default_blueprint(
     """The layout of a recording: map and summary on top, the plots below. Without `series` (the live stream):
     the series the live stream logs, the time axis over the scenario's time limit."""
     live = series is None
-    shown = _live_series(scenario) if live else series
+    shown = _live_series(scenario) if series is None else series
     layout = _Layout(len({x.plot for x in shown}), scenario.sensor.rendered)
     frame = _map_frame(scenario, paths, layout.map_px)
     if end_s is None:  # live: about the straight flight's duration; a longer episode runs on past the view
@@ -1296,7 +1304,7 @@ def _comparison_markdown(
 
 
 def _colour_name(c: tuple[int, int, int]) -> str:
-    names = {
+    names: dict[tuple[int, ...], str] = {
         (214, 39, 40): "red",
         (31, 119, 180): "blue",
         (44, 160, 44): "green",
@@ -1442,8 +1450,8 @@ def save_comparison(
     metrics = [evaluate(r.record) for r in runs]
     shown = [_shown(m) for m in metrics]
     geometry = [path_geometry(r.record, nearest=True) for r in runs]
-    # A big world's map names the obstacles some law came closest to.
-    labelled = None if shown[0] is None else list(dict.fromkeys(i for own in shown for i in own))
+    # A big world's map names the obstacles some law came closest to (the same scenario: all None or none).
+    labelled = None if shown[0] is None else list(dict.fromkeys(i for own in shown if own is not None for i in own))
     series = [
         x
         for i, r in enumerate(runs)
@@ -1773,7 +1781,9 @@ class LiveStream:
             self._drop(self.timeout_s)
 
     def _log_row(self, k: int) -> None:
-        a, rec = self._builder.arrays, self._rec  # type: ignore[union-attr]
+        builder, rec = self._builder, self._rec
+        assert builder is not None and rec is not None  # its callers (__call__, close) check both
+        a = builder.arrays
         rec.set_time(TIMELINE, duration=float(a["time"][k]))
         p = _display(a["xy"][k])
         psi = float(a["heading"][k])
@@ -1791,9 +1801,9 @@ class LiveStream:
             )
         rec.log("state/heading", rr.Scalars(np.degrees(psi)))
         rec.log("state/turn_rate", rr.Scalars(np.degrees(a["turn_rate"][k])))
-        if self._builder.scenario.uav.fixed_wing:  # type: ignore[union-attr]
+        if builder.scenario.uav.fixed_wing:
             rec.log("state/bank/achieved", rr.Scalars(np.degrees(a["bank"][k])))
-        for i, o in enumerate(_live_obstacles(self._builder.scenario)):  # type: ignore[union-attr]
+        for i, o in enumerate(_live_obstacles(builder.scenario)):
             for quantity, estimate, truth in (
                 ("width", "width", "true_width"),
                 ("expansion_rate", "width_rate", "true_width_rate"),

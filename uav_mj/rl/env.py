@@ -146,6 +146,7 @@ class UavEnv(gymnasium.Env):
         return self._convert.space_value(self._convert.flat(self._env.task.kernel.observation)[0])
 
     def _final_info(self, outcome: str) -> dict[str, Any]:
+        assert self._env is not None  # only called during an episode
         record = self._env.task.kernel.finish(0, outcome, self._error)
         return {
             "episode_seed": self.scenario.seed,

@@ -8,6 +8,7 @@ track (blue) and the UAV (dark disk, its heading as a line).
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from uav_mj.scenario import Scenario
 
@@ -40,7 +41,7 @@ def draw(
     image = np.empty((h, w, 3), dtype=np.uint8)
     image[:] = BACKGROUND
 
-    def px(xy: np.ndarray) -> np.ndarray:  # world (m) -> (column, row) in px
+    def px(xy: npt.ArrayLike) -> np.ndarray:  # world (m) -> (column, row) in px
         xy = np.asarray(xy, dtype=float)
         return np.stack(
             [(xy[..., 0] - centre[0]) * scale + w / 2.0, h / 2.0 - (xy[..., 1] - centre[1]) * scale], axis=-1

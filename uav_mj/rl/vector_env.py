@@ -118,7 +118,7 @@ class UavVectorEnv(VectorEnv):
         self._autoreset[envs] = False
         return self._convert.space_value(self._flat), infos
 
-    def step(self, actions):
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._kernel is None:
             raise RuntimeError("step() before reset(): call reset() first")
         n, kernel, lockstep = self.num_envs, self._kernel, self._lockstep
@@ -156,10 +156,12 @@ class UavVectorEnv(VectorEnv):
                 kernel.sense(qpos[sims], qvel[sims], time[sims], lockstep.activations(sims))
                 collided, reached, reward = kernel.judge()
                 rewards[sims] = reward
-                self._flat[sims] = self._convert.flat(kernel.observation)
+                observation, position = kernel.observation, kernel.position
+                assert observation is not None and position is not None  # sense() set them
+                self._flat[sims] = self._convert.flat(observation)
                 if self.render_mode is not None:
                     for j, i in enumerate(sims):
-                        self._tracks[i].append(kernel.position[j].copy())
+                        self._tracks[i].append(position[j].copy())
                 ended = collided | reached
                 timeout = ~ended & (kernel.k >= lockstep.step_limit[sims])
                 terminated[sims], truncated[sims] = ended, timeout
@@ -187,6 +189,7 @@ class UavVectorEnv(VectorEnv):
         frames = []
         for i in range(self.num_envs):
             s, track = self._scenarios[i], np.array(self._tracks[i])
+            assert s is not None  # every lane has an episode after reset()
             centres = np.array([o.position for o in s.obstacles], dtype=float).reshape(-1, 2)
             velocity = np.array([o.velocity for o in s.obstacles], dtype=float).reshape(-1, 2)
             centres = centres + velocity * (len(track) - 1) * s.sim.control_period_s
@@ -211,10 +214,12 @@ class UavVectorEnv(VectorEnv):
             scenarios.append(scenario)
             infos = self._add_info(infos, {"episode_seed": scenario.seed, "scenario": scenario}, i)
         fresh = self._lockstep.begin(scenarios, envs)
-        self._flat[envs] = self._convert.flat(fresh.observation)
+        observation, position = fresh.observation, fresh.position
+        assert observation is not None and position is not None  # begin() senses the new lanes
+        self._flat[envs] = self._convert.flat(observation)
         if self.render_mode is not None:
             for j, i in enumerate(envs):
-                self._tracks[i] = [fresh.position[j].copy()]
+                self._tracks[i] = [position[j].copy()]
         if self._kernel is None:
             self._kernel, self._sims = fresh, envs.copy()
         else:
@@ -225,13 +230,16 @@ class UavVectorEnv(VectorEnv):
     def _end(self, rows: np.ndarray, outcomes: list[str], errors: list[str | None], infos: dict[str, Any]) -> None:
         """The episodes of these kernel lanes ended: their final infos, and the lanes leave the kernel."""
         kernel = self._kernel
+        assert kernel is not None  # lanes end only while episodes run
         for j, outcome, error in zip(rows.tolist(), outcomes, errors):
             i = int(self._sims[j])
+            scenario = self._scenarios[i]
+            assert scenario is not None
             record = kernel.finish(int(kernel.ids[j]), outcome, error)
             self._add_info(
                 infos,
                 {
-                    "episode_seed": self._scenarios[i].seed,
+                    "episode_seed": scenario.seed,
                     "outcome": outcome,
                     "error": error,
                     "metrics": evaluate(record),
@@ -248,6 +256,7 @@ class UavVectorEnv(VectorEnv):
         if not leaving.any():
             return
         kernel = self._kernel
+        assert kernel is not None  # only running lanes leave
         gone = kernel.ids[leaving]
         kernel.select(~leaving)
         kernel.forget(gone.tolist())

@@ -1,1 +1,2 @@
-"""The spherical camera (geometric and rendered cubemap, one interface), its errors and the expansion-rate estimators."""
+"""The spherical camera (geometric and rendered cubemap, one interface), its errors and the expansion-rate
+estimators."""

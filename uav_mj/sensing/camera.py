@@ -92,12 +92,11 @@ PANORAMA_PERIOD_S = 2.0  # rendered camera: one panorama for the recording every
 class Camera:
     """The spherical cameras of M lanes (episodes): each lane's backend run at its sensor rate.
 
-    `read` is called every control step. A lane takes a frame every `every[i]`-th call of its episode (geometric: exact widths
-    within range; rendered: `uav_mj.sensing.cubemap.CubemapCamera`, imported only then, so the geometric camera never
-    starts
-    OpenGL; one lane at a time); in between it holds its last frame's measurement (zero-order hold) while the truth
-    fields stay current. On rendered frames every PANORAMA_PERIOD_S, `panoramas` holds a lane's segmentation
-    panorama for the recording.
+    `read` is called every control step. A lane takes a frame every `every[i]`-th call of its episode (geometric:
+    exact widths within range; rendered: `uav_mj.sensing.cubemap.CubemapCamera`, imported only then, so the
+    geometric camera never starts OpenGL; one lane at a time); in between it holds its last frame's measurement
+    (zero-order hold) while the truth fields stay current. On rendered frames every PANORAMA_PERIOD_S, `panoramas`
+    holds a lane's segmentation panorama for the recording.
     """
 
     def __init__(self, scenarios, slots: int, control_period_s: float, worlds=None) -> None:
@@ -140,7 +139,8 @@ class Camera:
         m, s = len(self.every), self._slots
         self._k = np.zeros(m, dtype=int)  # each lane's calls since its start
         self._frames = np.zeros(m, dtype=int)
-        self._held = (np.zeros((m, s), dtype=bool), np.zeros((m, s)), np.zeros((m, s)))
+        # (visible, bearing, width) of each lane's last frame
+        self._held: tuple[np.ndarray, ...] = (np.zeros((m, s), dtype=bool), np.zeros((m, s)), np.zeros((m, s)))
         self.panoramas: dict[int, np.ndarray] = {}
 
     _LANE_FIELDS = ("every", "period_s", "_range", "_panorama_every", "_frames", "rendered", "_all", "_k", "_naive")
@@ -184,6 +184,7 @@ class Camera:
         measured_bearing, measured_width = bearing, width
         naive = None if roll is None or not self._naive.any() else np.flatnonzero(self._naive)
         if naive is not None:  # the geometric lanes that read the rolled row naively: a slanted chord
+            assert roll is not None
             measured_bearing, measured_width = bearing.copy(), width.copy()
             relative = wrap_angle(bearing[naive] - heading[naive, None])
             chord, offset = rolled_chord(relative, width[naive], roll[naive])
@@ -208,13 +209,24 @@ class Camera:
             if self._frames[i] % self._panorama_every[i] == 0:
                 self.panoramas[int(i)] = backend.panorama(backend.panorama_index)
         self._frames += frame
-        measured = (visible, np.where(visible, measured_bearing, 0.0), np.where(visible, measured_width, 0.0))
+        measured: tuple[np.ndarray, ...] = (
+            visible,
+            np.where(visible, measured_bearing, 0.0),
+            np.where(visible, measured_width, 0.0),
+        )
         if not frame.all():  # the lanes between frames hold their last measurement
             held, f = self._held, frame[:, None]
             measured = tuple(np.where(f, new, old) for new, old in zip(measured, held))
         self._held = measured
+        visible, measured_bearing, measured_width = measured
         return SensorReading(
-            *measured, true_distance=distance, true_bearing=bearing, true_width=width, true_width_rate=rate
+            visible,
+            measured_bearing,
+            measured_width,
+            true_distance=distance,
+            true_bearing=bearing,
+            true_width=width,
+            true_width_rate=rate,
         ), frame
 
     def _close(self, i: int) -> None:

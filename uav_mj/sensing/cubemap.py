@@ -97,6 +97,8 @@ def extract(ids: np.ndarray, boundaries: np.ndarray, n_obstacles: int) -> tuple[
 class CubemapCamera:
     """Offscreen segmentation rendering of the cubemap faces for one model, and the per-frame extraction."""
 
+    panorama_index: np.ndarray  # set by its user (uav_mj.sensing.camera): `panorama_index()` for this camera
+
     def __init__(
         self,
         model: mujoco.MjModel,
@@ -171,6 +173,7 @@ class CubemapCamera:
     # -- rendering -------------------------------------------------------------------------------------------------
     def render(self, data: mujoco.MjData) -> None:
         """Draw every face into the offscreen buffer (positions from `data`'s last forward kinematics)."""
+        assert self._gl is not None, "the camera is closed"
         self._gl.make_current()
         mujoco.mjv_updateScene(self.model, data, self._option, self._perturb, self._cameras[0], _DRAWN, self._scene)
         for i, (cam, rect) in enumerate(zip(self._cameras, self._viewports)):

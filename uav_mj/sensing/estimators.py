@@ -199,6 +199,9 @@ class Kalman(_Lanes):
         return np.where(update, new_rate, 0.0)
 
 
+Estimator = FiniteDifference | LeastSquares | Kalman
+
+
 def make_estimator(
     name: str,
     shape: int | tuple[int, ...],
@@ -207,7 +210,7 @@ def make_estimator(
     window_s: float = 10.0,
     process_noise: float = 1e-9,
     width_noise_rad: float = 1e-3,
-):
+) -> Estimator:
     """The estimator called `name` (one of ESTIMATORS) over entries of `shape`, for frames `dt` seconds apart."""
     if name == FiniteDifference.name:
         return FiniteDifference(shape, dt)
@@ -237,7 +240,7 @@ class Estimators:
         self._groups = self._grouped()
         self._rate = np.zeros((len(specs), slots))
 
-    def _grouped(self) -> dict[tuple, tuple[np.ndarray, object]]:
+    def _grouped(self) -> dict[tuple, tuple[np.ndarray, Estimator]]:
         groups: dict[tuple, list[int]] = {}
         for i, key in enumerate(self._keys):
             groups.setdefault(key, []).append(i)

@@ -75,13 +75,13 @@ class SensorErrors:
             for seed, (_, std), (_, w_std), p in zip(seeds, self._bearing, self._width, self._dropout)
         ]
         depth = int(self._lag.max(initial=0)) + 1  # ring of the last lag + 1 readings, per lane
-        self._history = (
+        self._history: tuple[np.ndarray, ...] = (  # (visible, bearing, width)
             np.zeros((m, depth, self._slots), dtype=bool),
             np.zeros((m, depth, self._slots)),
             np.zeros((m, depth, self._slots)),
         )
         shape = (m, DRAW_BLOCK, self._slots)
-        self._blocks = (np.zeros(shape), np.zeros(shape), np.ones(shape, dtype=bool))
+        self._blocks: tuple[np.ndarray, ...] = (np.zeros(shape), np.zeros(shape), np.ones(shape, dtype=bool))
         self._k = np.zeros(m, dtype=int)  # each lane's control steps since its start
         self._k0 = np.full(m, -DRAW_BLOCK)  # each lane's step at its block's start (none drawn yet)
         self._changed()
