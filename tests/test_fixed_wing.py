@@ -294,3 +294,26 @@ def test_rendered_widths_on_a_banked_body_match_the_closed_forms(rolled_cameras,
             assert abs(measured_bearing[0] - expected_bearing) <= 1.0 * px
         if abs(bank_deg) == 30.0 and bearing_deg == 0.0:   # ahead, the naive chord is 14 % (6 px) wider
             assert chord[0, 0] - width > 5 * px
+
+
+def test_the_cli_flies_a_fixed_wing_scenario_file_and_records_its_roll(tmp_path, capsys):
+    """`tasks.run --scenario tasks/scenarios/fixed_wing.toml --roll-compensation off` (cut to 60 s): the summary names
+    the camera reading and the vehicle block; on the unicycle the flag warns and changes nothing."""
+    import json
+    from pathlib import Path
+
+    from tasks.run import main
+
+    scenario = tmp_path / "fw.toml"
+    text = (Path(__file__).resolve().parents[1] / "tasks" / "scenarios" / "fixed_wing.toml").read_text()
+    scenario.write_text(text.replace("[goal]", "[sim]\ntime_limit_s = 60.0\n\n[goal]"))
+    assert main(["--scenario", str(scenario), "--roll-compensation", "off", "--no-record",
+                 "--summary", str(tmp_path / "fw.json")]) == 0
+    data = json.loads((tmp_path / "fw.json").read_text())
+    assert data["sensor"]["roll_compensation"] is False and data["scenario"]["uav"]["model"] == "fixed_wing"
+    assert data["vehicle"]["max_bank_deg"] == 30.0 and data["vehicle"]["peak_bank_deg"] > 0.0
+    assert "vehicle: fixed_wing" in capsys.readouterr().out
+    assert main(["--task", "two_obstacles_short", "--roll-compensation", "on", "--no-record",
+                 "--summary", str(tmp_path / "uni.json")]) == 0
+    assert "no effect on the unicycle" in capsys.readouterr().err
+    assert "vehicle" not in json.loads((tmp_path / "uni.json").read_text())
