@@ -417,6 +417,39 @@ def fixed_wing_table(families: dict[str, list[dict[str, str]]]) -> list[str]:
     return lines
 
 
+def fixed_wing_finding(families: dict[str, list[dict[str, str]]]) -> str:
+    """One paragraph from the tables: per family, how far any fixed-wing level moved each law's success rate and mean
+    minimum clearance from the unicycle's, and the laws whose success changed."""
+    parts = []
+    for family, rows in families.items():
+        cells = fixed_wing_cells(rows)
+        moved, steady = [], []
+        for law in sorted({k[0] for k in cells}):
+            uni = cells.get((law, "unicycle", None, None, True))
+            fw = [(k, v) for k, v in cells.items() if k[0] == law and k[1] == "fixed_wing"]
+            if uni is None or not fw:
+                continue
+            d_success = [100.0 * (v["success"] - uni["success"]) for _, v in fw]
+            d_clear = max(abs(v["clearance"] - uni["clearance"]) for _, v in fw)
+            level = lambda kv: (f"{100 * kv[1]['success']:.0f} % at τ {kv[0][2]:g} s, {kv[0][3]:g}°, "  # noqa: E731
+                                f"{'compensated' if kv[0][4] else 'naive'}")
+            if min(d_success) < 0 or max(d_success) > 0:
+                ends = [f"lowest {level(min(fw, key=lambda kv: kv[1]['success']))}"] if min(d_success) < 0 else []
+                ends += [f"highest {level(max(fw, key=lambda kv: kv[1]['success']))}"] if max(d_success) > 0 else []
+                moved.append(f"{law} (unicycle {100 * uni['success']:.0f} %; {', '.join(ends)}; mean clearance "
+                             f"within {d_clear:.1f} m)")
+            else:
+                steady.append((law, d_clear))
+        banks = [v["max_bank"] for k, v in cells.items() if k[1] == "fixed_wing" and np.isfinite(v["max_bank"])]
+        text = (f"**{family}** ({len(rows)} episodes, peak bank up to {max(banks, default=math.nan):.1f}°): "
+                + (f"{', '.join(law for law, _ in steady)} kept the unicycle's success rate at every level, their "
+                   f"mean minimum clearance within {max(d for _, d in steady):.2f} m" if steady else "no law kept "
+                   "the unicycle's success rate at every level")
+                + (f"; the success rate moved for {'; '.join(moved)}" if moved else "") + ".")
+        parts.append(text)
+    return "Against the unicycle, over the fixed-wing levels: " + " ".join(parts)
+
+
 def run_fixed_wing(where: Path, workers: int) -> list[Path]:
     """Run (or resume) the fixed-wing campaigns on the batched engine; their results tables."""
     from tasks.campaign import run_campaign
@@ -448,7 +481,7 @@ def fixed_wing_section(results: Sequence[Path], out: Path) -> list[str]:
             "minimum surface clearance; peak bank: the median of the levels' median peak banks, and the largest "
             "peak bank of any episode.", "",
             f"![roll time constant]({tau_png.name})", "", f"![bank limit]({bank_png.name})", "",
-            *fixed_wing_table(families), ""]
+            *fixed_wing_table(families), "", fixed_wing_finding(families), ""]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -69,4 +69,4 @@ def test_fixed_wing_section(tmp_path: Path) -> None:
     for name in ("fixed_wing_roll_time_constant.png", "fixed_wing_bank_limit.png"):
         assert (tmp_path / name).read_bytes().startswith(PNG) and name in text
     assert "| course | expansion_rate |" in text and "| course | distance |" in text
-    assert text.count("\n| course |") == 2
+    assert text.count("\n| course |") == 2 and "Against the unicycle, over the fixed-wing levels: **course**" in text

@@ -2,8 +2,8 @@
 
 `run_batch(scenarios, policies)` flies every scenario under its policy and returns one `EpisodeRecord` each, equal
 to what `run_episode(make_environment(scenario, policy))` records — bit for bit, for every feature: wind, sensor
-errors, actuator lag, delay and bank limit, sensor rates and estimators, moving cylinders, the rendered camera
-(tests/test_batch.py checks it over many random scenarios). Both fronts run the same kernel (uav_mj.kernel); this
+errors, actuator lag, delay and bank limit, sensor rates and estimators, moving cylinders, the rendered camera, the
+fixed wing and its rolled camera (tests/test_batch.py checks it over many random scenarios). Both fronts run the same kernel (uav_mj.kernel); this
 one adds only what dm_control does for the single path: stepping the physics, reading MuJoCo's warnings, and the
 time limit.
 
@@ -20,7 +20,7 @@ shared with the Gymnasium vector environment. Physics errors are read per episod
 MuJoCo warning counter that rose during the step (`Batch.warning`), or a non-finite state, ends that episode as
 `physics_error` with dm_control's message.
 
-Memory: the records of the episodes in flight, (13 + 9 x obstacles) x 8 bytes per control step of each, in blocks
+Memory: the records of the episodes in flight, (17 + 9 x obstacles) x 8 bytes per control step of each, in blocks
 that grow as the episodes run (uav_mj.record); `iter_batch` hands each record over as its episode ends.
 """
 
