@@ -20,7 +20,7 @@ $(VENV)/.installed: pyproject.toml
 run: setup
 	$(PY) -m tasks.run --task two_obstacles
 
-test: setup
+test: setup lint
 	$(PY) -m pytest -q
 
 # Lint and types: ruff (rules and format in pyproject.toml) and mypy on the packages; part of `make test`.

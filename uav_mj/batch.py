@@ -2,10 +2,10 @@
 
 `run_batch(scenarios, policies)` flies every scenario under its policy and returns one `EpisodeRecord` each, equal
 to what `run_episode(make_environment(scenario, policy))` records — bit for bit, for every feature: wind, sensor
-errors, actuator lag, delay and bank limit, sensor rates and estimators, moving cylinders, the rendered camera
-(tests/test_batch.py checks it over many random scenarios). Both fronts run the same kernel (uav_mj.kernel); this
-one adds only what dm_control does for the single path: stepping the physics, reading MuJoCo's warnings, and the
-time limit.
+errors, actuator lag, delay and bank limit, sensor rates and estimators, moving cylinders, the rendered camera, the
+fixed wing and its rolled camera (tests/test_batch.py checks it over many random scenarios). Both fronts run the
+same kernel (uav_mj.kernel); this one adds only what dm_control does for the single path: stepping the physics,
+reading MuJoCo's warnings, and the time limit.
 
 Groups: episodes whose models differ in structure or shared options (`world.dynamics_key`: the timestep, whether
 the yaw actuator lags, its delay buffer) or in control period are stepped by separate `mujoco.batch.Batch`es.
@@ -20,8 +20,8 @@ shared with the Gymnasium vector environment. Physics errors are read per episod
 MuJoCo warning counter that rose during the step (`Batch.warning`), or a non-finite state, ends that episode as
 `physics_error` with dm_control's message.
 
-Memory: the records of the episodes in flight, (13 + 9 x obstacles) x 8 bytes per control step of each (a big
-world's: 13 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the episodes run
+Memory: the records of the episodes in flight, (17 + 9 x obstacles) x 8 bytes per control step of each (a big
+world's: 17 x 8 plus 73 bytes per obstacle in range), in blocks that grow as the episodes run
 (uav_mj.outputs.record); `iter_batch` hands each record over as its episode ends.
 """
 
