@@ -104,12 +104,17 @@ POISSON = {
 }
 
 
-def poisson_check(n: int, seed_start: int = 0, progress: bool = False, **params: float) -> Check:
-    p = make_params("boolean_field", {**POISSON, **params})
+def _fly_field(kind: str, defaults: dict, params: dict, n: int, seed_start: int, title: str, progress: bool) -> tuple:
+    """A Poisson field's parameters, its intensity lambda (1/m^2), the contact radius A (mean cylinder radius + the
+    UAV's) and the straight flights through `n` of its maps."""
+    p = make_params(kind, {**defaults, **params})
     lam, a = p.density_per_km2 * 1e-6, 0.5 * (p.radius_min_m + p.radius_max_m) + Uav().radius
-    records = fly(
-        [generate("boolean_field", p, seed_start + i) for i in range(n)], _straight(), "check: Poisson field", progress
-    )
+    records = fly([generate(kind, p, seed_start + i) for i in range(n)], _straight(), title, progress)
+    return p, lam, a, records
+
+
+def poisson_check(n: int, seed_start: int = 0, progress: bool = False, **params: float) -> Check:
+    p, lam, a, records = _fly_field("boolean_field", POISSON, params, n, seed_start, "check: Poisson field", progress)
     for r in records:  # the straight law started on the goal bearing flies the x axis exactly: the formula's line
         assert np.all(r.xy[:, 1] == 0.0), "the straight flight left the line"
     # Distance flown to first contact (the step's end: within V dt of it); untouched: beyond the field.
@@ -142,15 +147,8 @@ KINETIC = {
 
 
 def kinetic_check(n: int, seed_start: int = 0, progress: bool = False, **params: float) -> Check:
-    p = make_params("moving_field", {**KINETIC, **params})
-    lam, a = p.density_per_km2 * 1e-6, 0.5 * (p.radius_min_m + p.radius_max_m) + Uav().radius
+    p, lam, a, records = _fly_field("moving_field", KINETIC, params, n, seed_start, "check: moving cylinders", progress)
     rate = kinetic_rate(lam, a, p.speed, p.mover_speed_mps)
-    records = fly(
-        [generate("moving_field", p, seed_start + i) for i in range(n)],
-        _straight(),
-        "check: moving cylinders",
-        progress,
-    )
     contact = np.array([r.time[-1] if r.outcome == "collision" else np.inf for r in records])
     grid = np.linspace(0.2, 1.0, 5) * p.window_s
     xs = np.linspace(0.0, p.window_s, 200)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import tempfile
@@ -30,6 +31,27 @@ def guarded(body: Callable[[Sequence[str] | None], int], argv: Sequence[str] | N
     except KeyboardInterrupt:  # every output is written atomically (or removed), so there is nothing to explain
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def add_listing(parser: argparse.ArgumentParser, listing: Callable[[], str], help: str) -> None:
+    """`--list`: print `listing()` and exit 0 as soon as the flag is parsed, like `--help`."""
+
+    class _List(argparse.Action):
+        def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
+            print(listing())
+            parser.exit()
+
+    parser.add_argument("--list", nargs=0, action=_List, help=help)
+
+
+def command(body: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """A command's `main(argv=None)`: `body` run through `guarded`."""
+
+    @functools.wraps(body)
+    def main(argv: Sequence[str] | None = None) -> int:
+        return guarded(body, argv)
+
+    return main
 
 
 def check_writable_dir(path: Path, flag: str, given: Path | None = None) -> None:

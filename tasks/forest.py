@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tasks.cli import Parser, guarded
+from tasks.cli import Parser, command
 from uav_mj.errors import InputError
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav
 
@@ -153,17 +153,14 @@ def header(count: int, seed: int, range_m: float) -> str:
     )
 
 
-def _main(argv: Sequence[str] | None) -> int:
+@command
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     scenario = build(args.count, args.seed, range_m=args.range)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(to_toml(scenario, header(args.count, args.seed, args.range)), encoding="utf-8")
     print(f"{args.out}: {len(scenario.obstacles)} cylinders, {scenario.straight_line_m:g} m from start to goal")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return guarded(_main, argv)
 
 
 if __name__ == "__main__":

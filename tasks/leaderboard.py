@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from tasks.cli import Parser, guarded
+from tasks.cli import Parser, command
 from uav_mj.errors import InputError
 from uav_mj.stats import wilson
 
@@ -358,11 +358,8 @@ def write(rows: list[dict[str, str]], out: Path, wall_time_s: float | None, work
     return board
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
-    return guarded(_main, argv)
-
-
-def _main(argv: Sequence[str] | None) -> int:
     p = Parser(prog="python -m tasks.leaderboard", description=__doc__.splitlines()[0])
     p.add_argument(
         "--out", type=Path, default=Path("logs/leaderboard"), help="output folder (default logs/leaderboard)"

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tasks.cli import Parser, check_writable_dir, guarded
+from tasks.cli import Parser, check_writable_dir, command
 from uav_mj.errors import InputError
 
 # (figure, task, law): the paper's figure numbers (the text is off by one in places; DESIGN errata).
@@ -591,11 +591,8 @@ def fixed_wing_section(results: Sequence[Path], out: Path) -> list[str]:
     ]
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
-    return guarded(_main, argv)
-
-
-def _main(argv: Sequence[str] | None) -> int:
     p = Parser(prog="python -m tasks.report", description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=Path("logs/report"), help="output folder (default logs/report)")
     source = p.add_mutually_exclusive_group()

@@ -22,7 +22,7 @@ from typing import Any
 
 from controllers.registry import DEFAULT_LAW, LAWS, PRIVILEGED_NOTE, Law, get_law, param_units, parse_params
 from tasks import disturbed, fixed_wing, moving, overrides
-from tasks.cli import Parser, check_writable_dir, guarded
+from tasks.cli import Parser, add_listing, check_writable_dir, command
 from tasks.registry import ALL_TASKS, DESCRIPTIONS, LEARNING, TASKS, get_task
 from uav_mj.errors import GLUnavailableError, InputError, ValidationError
 from uav_mj.outputs.metrics import NEAR_MISS_M, listed
@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
         "the run goes on",
     )
     overrides.add_arguments(p)
-    p.add_argument("--list", action="store_true", help="list tasks, controllers and their parameters, then exit")
+    add_listing(p, listing, "list tasks, controllers and their parameters, then exit")
     return p
 
 
@@ -405,15 +405,9 @@ def comparison_line(data: Sequence[dict]) -> str:
     return f"compared on {data[0]['task']}: " + " | ".join(parts)
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
-    return guarded(_main, argv)
-
-
-def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if args.list:
-        print(listing())
-        return 0
     scenario, task_name = _resolve(args)
     scenario = _with_camera(overrides.apply(scenario, args), args)
     if args.roll_compensation is not None and not scenario.uav.fixed_wing:

@@ -13,9 +13,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from tasks import generators
 from tasks.campaign.episode import DEFAULT_ENGINE, ENGINES, RECORD_MODES
 from tasks.campaign.spec import CampaignSpec, campaign_data, expand, load_spec, spec_from_dict
-from tasks.cli import Parser, check_writable_dir, guarded
+from tasks.cli import Parser, add_listing, check_writable_dir, command
 from uav_mj.errors import InputError
 
 DEFAULT_CAMPAIGN = Path(__file__).resolve().parent / "campaigns" / "default.toml"
@@ -68,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", default="none", choices=RECORD_MODES, help="write .rrd recordings (default none)")
     p.add_argument("--limit", type=int, help="run at most this many not-yet-done episodes, then stop")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--list", action="store_true", help="list generators and their parameters, then exit")
+    add_listing(p, generators.listing, "list generators and their parameters, then exit")
     return p
 
 
@@ -109,17 +110,9 @@ def resolve_spec(args: argparse.Namespace) -> CampaignSpec:
     return spec_from_dict(data)
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
-    return guarded(_main, argv)
-
-
-def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    if args.list:
-        from tasks.generators import listing
-
-        print(listing())
-        return 0
     if args.summarize is not None:
         from tasks.campaign.results import read_table
         from tasks.campaign.summarize import render, summarize

@@ -106,6 +106,7 @@ from uav_mj.geometry import positions_at
 from uav_mj.outputs.metrics import LIST_ALL, EpisodeMetrics, PathGeometry, evaluate, listed, path_geometry
 from uav_mj.outputs.record import EpisodeRecord, LaneView, ObstacleSeries
 from uav_mj.scenario import Obstacle, Scenario
+from uav_mj.sensing.sensor_errors import ERROR_FIELDS
 
 APP_ID = "uav-mj"
 TIMELINE = "sim_time"
@@ -702,35 +703,22 @@ def _log_scene(
                 static=True,
                 strict=True,
             )
-    g = scenario.goal
-    rec.log(
-        "world/goal",
-        rr.Points2D(
-            positions=_display(g.position),
-            colors=[_GOAL_COLOUR],
-            radii=rr.components.Radius.ui_points(4.0),
-            labels=["goal"],
-            show_labels=True,
-        ),
-        rr.Ellipses2D(
-            centers=_display(g.position), half_sizes=[[g.radius, g.radius]], colors=[_GOAL_COLOUR], line_radii=_LINE
-        ),
-        static=True,
-        strict=True,
+    g, u = scenario.goal, scenario.uav
+    goal_circle = rr.Ellipses2D(
+        centers=_display(g.position), half_sizes=[[g.radius, g.radius]], colors=[_GOAL_COLOUR], line_radii=_LINE
     )
-    u = scenario.uav
-    rec.log(
-        "world/start",
-        rr.Points2D(
-            positions=_display(u.start),
-            colors=[_GREY],
-            radii=rr.components.Radius.ui_points(3.0),
-            labels=["start"],
+    for label, xy, colour, size, extra in (
+        ("goal", g.position, _GOAL_COLOUR, 4.0, [goal_circle]),
+        ("start", u.start, _GREY, 3.0, []),
+    ):
+        point = rr.Points2D(
+            positions=_display(xy),
+            colors=[colour],
+            radii=rr.components.Radius.ui_points(size),
+            labels=[label],
             show_labels=True,
-        ),
-        static=True,
-        strict=True,
-    )
+        )
+        rec.log(f"world/{label}", point, *extra, static=True, strict=True)
     for entity, c in (
         {"world/uav": _UAV_COLOUR} if uav_colours is None else {f"world/{law}/uav": c for law, c in uav_colours.items()}
     ).items():
@@ -1212,19 +1200,7 @@ def _scenario_lines(s: Scenario) -> list[str]:
             f"actuator lag {a.lag_s:g} s, delay {a.delay_s:g} s"
             + (f", bank limit {a.max_bank_deg:g}°" if a.max_bank_deg is not None else "")
         )
-    errors = [
-        f"{k} {getattr(c, k):g}"
-        for k in (
-            "bearing_noise_deg",
-            "bearing_bias_deg",
-            "width_noise_deg",
-            "width_bias_deg",
-            "latency_s",
-            "dropout_prob",
-            "size_prior_error_rel",
-        )
-        if getattr(c, k)
-    ]
+    errors = [f"{k} {getattr(c, k):g}" for k in ERROR_FIELDS if getattr(c, k)]
     if errors:
         extra.append("sensor errors: " + ", ".join(errors))
     if extra:
