@@ -113,6 +113,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def viewer_command() -> str:
+    """How to start the Rerun viewer from here: the `rerun` installed beside this Python (`.venv/bin/rerun`), as a
+    path relative to the working folder when it is below it, else plain `rerun` (on PATH)."""
+    beside = Path(sys.executable).parent / "rerun"
+    if not beside.exists():
+        return "rerun"
+    try:
+        return str(beside.relative_to(Path.cwd()))
+    except ValueError:
+        return str(beside)
+
+
 def listing() -> str:
     names = [*ALL_TASKS, *LAWS]
     width = max(map(len, names)) + 2
@@ -331,7 +343,7 @@ def _fly_laws(
         print(human_summary(data))
     print(comparison_line([data for data, _ in written]))
     if recording_path:
-        print(f"recording: {recording_path}\n  open it with: rerun {recording_path}")
+        print(f"recording: {recording_path}\n  open it with: {viewer_command()} {recording_path}")
     for _, path in written:
         print(f"summary:   {path}")
     return status
@@ -503,7 +515,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     print(human_summary(data))
     if recording_path:
-        print(f"recording: {recording_path}\n  open it with: rerun {recording_path}")
+        print(f"recording: {recording_path}\n  open it with: {viewer_command()} {recording_path}")
     print(f"summary:   {summary_path}")
     return status
 
