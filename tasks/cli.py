@@ -45,11 +45,15 @@ def add_listing(parser: argparse.ArgumentParser, listing: Callable[[], str], hel
 
 
 def command(body: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
-    """A command's `main(argv=None)`: `body` run through `guarded`."""
+    """A command's `main(argv=None)`: `body` run through `guarded`; argparse's own exits (`--help`, `--list`, a
+    usage error) become the return code, so `main` always returns one."""
 
     @functools.wraps(body)
     def main(argv: Sequence[str] | None = None) -> int:
-        return guarded(body, argv)
+        try:
+            return guarded(body, argv)
+        except SystemExit as exc:
+            return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
 
     return main
 
