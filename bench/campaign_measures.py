@@ -1,10 +1,10 @@
 """Campaign throughput measures: C1 (2 local workers vs 1) and C2 (Ray vs the local pool, both 2 workers).
 
 All fly the same small campaign (head_on and gap scenes, 150 m at 5 m/s, ~0.1-0.3 s per episode) on the episode
-engine through the backends' own code (`run_local`, `run_ray`) with the campaign CLI's default, guided tasks
-(`backends._chunks`: big tasks first, single episodes at the end). Fixed chunks of 4 had left one worker idle for
-up to a chunk at the end (30 ~0.1 s episodes are 8 chunks of ~0.5 s), which measured the tail; single-episode tasks
-paid Ray's ~10-15 ms per-task cost 30 times. C1's one worker is a warm pool of one, as its two are a warm pool of two
+engine through the backends' own code (`run_local`, `run_ray`) with the campaign CLI's default, guided chunks
+(`backends._chunks`: big chunks first, single episodes at the end). Fixed chunks of 4 had left one worker idle for
+up to a chunk at the end (30 ~0.1 s episodes are 8 chunks of ~0.5 s), which measured the tail; single-episode chunks
+paid Ray's ~10-15 ms per-chunk cost 30 times. C1's one worker is a warm pool of one, as its two are a warm pool of two
 (same code path and IPC; the bench process itself, after the other measures, flew episodes slower than a fresh
 worker, which had put C1 above 2). Pools and Ray are timed warm (started, each worker having flown an episode);
 their start-up, once per campaign, is reported in the explanation.
@@ -128,7 +128,7 @@ def ray_versus_pool(b: Bench) -> tuple[float, str]:
         return float("nan"), "ray is not installed (pip install -e '.[ray]')"
     return t["two_ray_up"] / t["ray"], (
         f"{t['n']} episodes on 2 CPUs: local pool {t['two_ray_up']:.2f} s, Ray "
-        f"{t['ray']:.2f} s (local instance, both warm, guided tasks, "
+        f"{t['ray']:.2f} s (local instance, both warm, guided chunks, "
         f"best of {t['rounds']} interleaved rounds with Ray up; ray.init took "
         f"{t['ray_init']:.1f} s)"
     )

@@ -126,7 +126,7 @@ def test_guided_chunks_cover_every_episode_once_big_first(n: int, workers: int) 
     # Few tasks, so the per-task cost is paid rarely.
     assert len(parts) <= 2 * workers * (1 + math.log(n + 1)) + 2 * workers
     assert [len(p) for p in _chunks(configs, 4, workers)] == [4] * (n // 4) + ([n % 4] if n % 4 else [])
-    # The batched engine: one task per worker (fewer when there are fewer episodes), every episode once.
+    # The batched engine: one chunk per worker (fewer when there are fewer episodes), every episode once.
     batched = _chunks(configs, None, workers, engine="batch")
     assert len(batched) == min(workers, n) and max(map(len, batched)) - min(map(len, batched)) <= 1
     assert sorted(c["id"] for part in batched for c in part) == sorted(c["id"] for c in configs)

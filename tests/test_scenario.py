@@ -231,7 +231,11 @@ def test_nan_in_toml_is_rejected(tmp_path):
 
 def test_camera_defaults_are_the_geometric_paper_camera():
     s = scenario_from_dict(base())
-    assert (s.sensor.mode, s.sensor.effective_estimator, s.sensor.every(0.05)) == ("geometric", "finite_difference", 1)
+    assert (s.sensor.mode, s.sensor.effective_estimator, s.sensor.steps_per_frame(0.05)) == (
+        "geometric",
+        "finite_difference",
+        1,
+    )
     r = scenario_from_dict(with_("sensor", "mode", "rendered"))
     assert (r.sensor.resolution, r.sensor.faces, r.sensor.effective_estimator) == (256, 4, "least_squares")
     assert r.sensor.period_s(0.05) == pytest.approx(0.2)  # 5 Hz by default for the rendered camera

@@ -198,9 +198,9 @@ class SensorSpec:
 
     def period_s(self, control_period_s: float) -> float:
         """Seconds between frames: a whole number of control periods."""
-        return control_period_s * self.every(control_period_s)
+        return control_period_s * self.steps_per_frame(control_period_s)
 
-    def every(self, control_period_s: float) -> int:
+    def steps_per_frame(self, control_period_s: float) -> int:
         """Control steps per sensor frame."""
         rate = self.rate_hz if self.rate_hz is not None else (RENDERED_RATE_HZ if self.rendered else None)
         return 1 if rate is None else max(1, round(1.0 / (rate * control_period_s)))

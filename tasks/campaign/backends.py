@@ -17,17 +17,16 @@ from tasks.campaign.episode import DEFAULT_ENGINE, run_configs
 from tasks.campaign.lifetime import Reaper, follow_driver
 from uav_mj.errors import InputError
 
-BACKENDS = ("local", "ray")
-
 
 def _chunks(
     configs: list[dict[str, Any]], size: int | None, workers: int, engine: str = DEFAULT_ENGINE
 ) -> list[list[dict[str, Any]]]:
-    """Tasks of `size` episodes each. `size` None (auto): for the batched engine, one task per worker, every
-    workers-th episode (so each task mixes the campaign's generators, levels and laws alike): a batch keeps its
-    lanes busy by giving each lane the next episode when one ends, so bigger is faster. For the episode engine,
-    guided: each task a 1/(2 x workers) share of what is left (at least one episode), so the per-task cost is paid
-    ~2 x workers x log(n) times and the last tasks are single episodes (no worker idles long at the end)."""
+    """Chunks (the units of pool work) of `size` episodes each. `size` None (auto): for the batched engine, one
+    chunk per worker, every workers-th episode (so each chunk mixes the campaign's generators, levels and laws
+    alike): a batch keeps its lanes busy by giving each lane the next episode when one ends, so bigger is faster.
+    For the episode engine, guided: each chunk a 1/(2 x workers) share of what is left (at least one episode), so
+    the per-chunk cost is paid ~2 x workers x log(n) times and the last chunks are single episodes (no worker idles
+    long at the end)."""
     if size is not None:
         return [configs[i : i + size] for i in range(0, len(configs), size)]
     if engine == "batch":

@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--chunk",
         default="auto",
         help="episodes per task sent to a worker: a number, or auto (default: "
-        "batch engine: one task per worker; episode engine: guided, big "
+        "batch engine: one chunk per worker; episode engine: guided, big "
         "tasks first and single episodes at the end)",
     )
     p.add_argument(

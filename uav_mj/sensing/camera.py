@@ -29,7 +29,13 @@ class SensorReading(NamedTuple):
     true_width_rate: np.ndarray  # (N,) rad/s, d/dt of true_width along the current (relative) velocity
 
 
-Geometry = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # distance, bearing, width, width rate
+class Geometry(NamedTuple):
+    """The exact geometry of each obstacle as seen from the UAV, per obstacle (..., N)."""
+
+    distance: np.ndarray  # m, centre to centre
+    bearing: np.ndarray  # rad, world frame
+    width: np.ndarray  # rad, theta = 2 asin(r / d)
+    width_rate: np.ndarray  # rad/s, theta_dot along the relative velocity
 
 
 def true_geometry(
@@ -61,7 +67,7 @@ def true_geometry(
     closing = (rx * vx + ry * vy) / guarded
     root = np.sqrt(np.where(inside, 1.0, 1.0 - ratio * ratio))
     rate = np.where(inside, 0.0, 2.0 * radius * closing / (guarded**2 * root))
-    return distance, bearing, width, rate
+    return Geometry(distance, bearing, width, rate)
 
 
 def rolled_chord(bearing: np.ndarray, width: np.ndarray, roll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -102,7 +108,7 @@ class Camera:
     def __init__(self, scenarios, slots: int, control_period_s: float, worlds=None) -> None:
         """`worlds[i]`: lane i's World with its obstacles (needed by rendered lanes only; None entries otherwise)."""
         self._slots = slots
-        self.every = np.array([s.sensor.every(control_period_s) for s in scenarios], dtype=int)
+        self.every = np.array([s.sensor.steps_per_frame(control_period_s) for s in scenarios], dtype=int)
         self.period_s = self.every * control_period_s
         self._range = np.array([s.sensor.range for s in scenarios], dtype=float)[:, None]
         self._backends: list = [None] * len(scenarios)
