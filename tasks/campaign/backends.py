@@ -1,5 +1,5 @@
 """Where campaign episodes run: in this process, on a local process pool, or on Ray. Each yields finished results
-as they complete (any order); the caller appends them to the table. All go through `campaign_episode.run_configs`.
+as they complete (any order); the caller appends them to the table. All go through `tasks.campaign.episode.run_configs`.
 """
 
 from __future__ import annotations
