@@ -34,7 +34,7 @@ from uav_mj.sensing.estimators import ESTIMATORS
 RECORD_RATE_HZ = 2.0  # uav_mj.outputs.rrd.RECORD_RATE_HZ (not imported here: rerun loads only when recording)
 
 DEFAULT_OUT = Path("logs")
-LIVE_TIMEOUT_S = 3.0  # uav_mj.outputs.rrd.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
+LIVE_TIMEOUT_S = 3.0  # uav_mj.outputs.live.LiveStream.DEFAULT_TIMEOUT_S (not imported here: it imports rerun)
 # rerun reads RUST_LOG once, on import: its gRPC client would log every failed send, where the live stream reports
 # one warning line itself.
 LIVE_RUST_LOG = "warn,re_grpc_client=off,re_sdk::recording_stream=off"
@@ -152,7 +152,7 @@ def _check_live(args: argparse.Namespace) -> None:
     if not (args.live_timeout > 0 and args.live_timeout < float("inf")):
         raise InputError(f"--live-timeout {args.live_timeout!r} is invalid: must be a number of seconds > 0")
     os.environ.setdefault("RUST_LOG", LIVE_RUST_LOG)
-    from uav_mj.outputs.rrd import LiveStream
+    from uav_mj.outputs.live import LiveStream
 
     if args.connect is not None:
         try:
@@ -371,7 +371,7 @@ def _fly_one(
     """One law's episode, streamed live when asked (each law its own recording in the viewer)."""
     live = None
     if args.spawn or args.connect is not None:
-        from uav_mj.outputs.rrd import LiveStream
+        from uav_mj.outputs.live import LiveStream
 
         live = LiveStream(
             scenario,

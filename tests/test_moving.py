@@ -20,8 +20,9 @@ from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import ValidationError
 from uav_mj.outputs import rrd as recording
+from uav_mj.outputs.live import LiveStream
 from uav_mj.outputs.metrics import evaluate
-from uav_mj.outputs.rrd import LiveStream, save_recording
+from uav_mj.outputs.rrd import save_recording
 from uav_mj.scenario import Goal, Obstacle, Scenario, SensorSpec, Sim, Uav, scenario_from_dict
 from uav_mj.sensing.camera import true_geometry
 from uav_mj.sensing.cubemap import CubemapCamera

@@ -32,8 +32,9 @@ from uav_mj.env import make_environment
 from uav_mj.episode import run_episode
 from uav_mj.errors import InputError
 from uav_mj.outputs import rrd as recording
+from uav_mj.outputs.live import LiveStream
 from uav_mj.outputs.record import EpisodeRecord
-from uav_mj.outputs.rrd import LiveStream, Run, save_comparison, save_recording
+from uav_mj.outputs.rrd import Run, save_comparison, save_recording
 from uav_mj.params import as_dict
 from uav_mj.scenario import SensorSpec, Sim
 
