@@ -18,7 +18,7 @@ from pathlib import Path
 from controllers.registry import LAWS, PAPER_LAWS
 from tasks.generators import GENERATORS
 from uav_mj.params import Described, describe
-from uav_mj.scenario import _SECTIONS, Gust, Obstacle
+from uav_mj.scenario import SECTIONS, Gust, Obstacle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,7 +46,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 def scenario_keys() -> str:
     """Every scenario file key, section by section."""
-    tables: list[tuple[str, type]] = [(f"[{name}]", cls) for name, cls in _SECTIONS.items()]
+    tables: list[tuple[str, type]] = [(f"[{name}]", cls) for name, cls in SECTIONS.items()]
     tables += [("[[obstacles]]", Obstacle), ("[[wind.gusts]]", Gust)]
     rows = [[f"`{where} {d.name}`", _value(d), d.unit, _doc(d)] for where, cls in tables for d in describe(cls)]
     return _table(("key", "default", "unit", "meaning"), rows)

@@ -548,31 +548,20 @@ class Kernel:
             blk["bank"][r, cols], blk["roll_rate"][r, cols] = roll, roll_rate
             blk["turn_rate_command"][r, cols] = turn_command
             blk["bank_command"][r, cols] = bank_command(turn_command, self.lanes.airspeed)
-        for field, per_obstacle in (
-            ("visible", reading.visible),
-            ("bearing", reading.bearing),
-            ("width", reading.width),
-            ("width_rate", self.width_rate),
-            ("true_distance", reading.true_distance),
-            ("true_bearing", reading.true_bearing),
-            ("true_width", reading.true_width),
-            ("true_width_rate", reading.true_width_rate),
-        ):
-            blk[field][r, flat] = values(per_obstacle)
+        per_obstacle = {
+            "visible": reading.visible,
+            "bearing": reading.bearing,
+            "width": reading.width,
+            "width_rate": self.width_rate,
+            "true_distance": reading.true_distance,
+            "true_bearing": reading.true_bearing,
+            "true_width": reading.true_width,
+            "true_width_rate": reading.true_width_rate,
+        }
+        for field, value in per_obstacle.items():
+            blk[field][r, flat] = values(value)
         if len(record.sparse_lanes):  # big worlds: only the obstacles that matter (uav_mj.outputs.record)
-            record.sparse_state(
-                self.k,
-                {
-                    "visible": reading.visible,
-                    "bearing": reading.bearing,
-                    "width": reading.width,
-                    "width_rate": self.width_rate,
-                    "true_distance": reading.true_distance,
-                    "true_bearing": reading.true_bearing,
-                    "true_width": reading.true_width,
-                    "true_width_rate": reading.true_width_rate,
-                },
-            )
+            record.sparse_state(self.k, per_obstacle)
         self.record.rows[self.ids] = self.k + 1  # row k of each episode is its k-th state
         for i, panorama in self.camera.panoramas.items():
             self.record.add_panorama(int(self.ids[i]), float(time[i]), panorama)

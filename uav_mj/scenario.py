@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from uav_mj.errors import ValidationError, unknown_choice, unknown_key
 from uav_mj.params import (
@@ -286,6 +286,11 @@ class Scenario:
         _validate(self)
 
     @property
+    def obstacle_names(self) -> tuple[str, ...]:
+        """Every obstacle's name: `__post_init__` names the unnamed ones obstacle_<n>, so none is None."""
+        return tuple(cast(str, o.name) for o in self.obstacles)
+
+    @property
     def slots(self) -> int:
         """Fixed number of obstacle slots in the observation."""
         return self.sensor.slots if self.sensor.slots is not None else max(1, len(self.obstacles))
@@ -522,18 +527,19 @@ def _validate_disturbances(s: Scenario) -> None:
 
 # ---------------------------------------------------------------------------------------------------- TOML
 
-_SECTIONS = {"uav": Uav, "goal": Goal, "sensor": SensorSpec, "actuator": Actuator, "sim": Sim, "wind": Wind}
+# The tables of a scenario file, by section name.
+SECTIONS = {"uav": Uav, "goal": Goal, "sensor": SensorSpec, "actuator": Actuator, "sim": Sim, "wind": Wind}
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     """Build and validate a scenario from parsed TOML (a plain dict). Unknown keys at any level are errors."""
-    top = {"name", "seed", "obstacles", *_SECTIONS}
+    top = {"name", "seed", "obstacles", *SECTIONS}
     for key in data:
         if key not in top:
             raise unknown_key("", key, top)
     if "goal" not in data:
         raise ValidationError("goal", None, "required section missing: [goal] with position = [x, y] in m")
-    kwargs: dict[str, Any] = {k: from_mapping(cls, data[k], k) for k, cls in _SECTIONS.items() if k in data}
+    kwargs: dict[str, Any] = {k: from_mapping(cls, data[k], k) for k, cls in SECTIONS.items() if k in data}
     if "name" in data:
         if not isinstance(data["name"], str):
             raise ValidationError("name", data["name"], "must be a string")

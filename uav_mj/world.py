@@ -23,7 +23,7 @@ from dm_control.mujoco.wrapper import MjModel as DmMjModel
 
 from uav_mj.fixed_wing import GRAVITY, Autopilot  # noqa: F401 (GRAVITY: re-exported)
 from uav_mj.fixed_wing import turn_rate_limit as coordinated_turn_rate
-from uav_mj.scenario import Obstacle, Scenario
+from uav_mj.scenario import Scenario
 
 MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "uav.xml"
 
@@ -268,12 +268,6 @@ def _velocity_servo(model: mujoco.MjModel, actuator: str, kv: float) -> None:
     a.gainprm[0], a.biasprm[2] = kv, -kv
 
 
-def _name(o: Obstacle) -> str:
-    """An obstacle's name (a Scenario names every obstacle: obstacle_<n> by default)."""
-    assert o.name is not None
-    return o.name
-
-
 def build(scenario: Scenario) -> World:
     fixed_wing = scenario.uav.fixed_wing
     spec = mujoco.MjSpec.from_string(fixed_wing_xml()) if fixed_wing else mujoco.MjSpec.from_file(str(MODEL_PATH))
@@ -281,16 +275,17 @@ def build(scenario: Scenario) -> World:
     if scenario.sensor.rendered:  # the rendered camera draws its cubemap faces side by side in one offscreen buffer
         g, c = spec.visual.global_, scenario.sensor
         g.offwidth, g.offheight = max(g.offwidth, c.faces * c.resolution), max(g.offheight, c.resolution)
-    for o in scenario.obstacles:
+    names = scenario.obstacle_names
+    for o, name in zip(scenario.obstacles, names):
         # A moving cylinder stands on a mocap body, which the task moves every control step (MuJoCo's way of
         # scripting a body's pose), so the model's state (and a rendered image) shows where it is.
         parent, z = spec.worldbody, OBSTACLE_HEIGHT_M / 2
         if o.moving:
             parent = spec.worldbody.add_body(
-                name=obstacle_geom_name(_name(o)), mocap=True, pos=[o.position[0], o.position[1], 0.0]
+                name=obstacle_geom_name(name), mocap=True, pos=[o.position[0], o.position[1], 0.0]
             )
         parent.add_geom(
-            name=obstacle_geom_name(_name(o)),
+            name=obstacle_geom_name(name),
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
             size=[o.radius, OBSTACLE_HEIGHT_M / 2, 0.0],
             pos=[0.0, 0.0, z] if o.moving else [o.position[0], o.position[1], z],
@@ -345,16 +340,16 @@ def build(scenario: Scenario) -> World:
         actuator_airspeed=model.actuator(AIRSPEED).id,
         actuator_sideslip=model.actuator(SIDESLIP).id,
         actuator_yaw=model.actuator(YAW).id,
-        obstacle_geoms=np.array([model.geom(obstacle_geom_name(_name(o))).id for o in scenario.obstacles], dtype=int),
+        obstacle_geoms=np.array([model.geom(obstacle_geom_name(name)).id for name in names], dtype=int),
         obstacle_xy=np.array([o.position for o in scenario.obstacles], dtype=float).reshape(-1, 2),
         obstacle_radius=np.array([o.radius for o in scenario.obstacles], dtype=float),
         obstacle_assumed_radius=np.array([o.assumed_radius for o in scenario.obstacles], dtype=float),
-        obstacle_names=tuple(_name(o) for o in scenario.obstacles),
+        obstacle_names=names,
         obstacle_velocity=np.array([o.velocity for o in scenario.obstacles], dtype=float).reshape(-1, 2),
         obstacle_mocap=np.array(
             [
-                model.body_mocapid[model.body(obstacle_geom_name(_name(o))).id] if o.moving else -1
-                for o in scenario.obstacles
+                model.body_mocapid[model.body(obstacle_geom_name(name)).id] if o.moving else -1
+                for o, name in zip(scenario.obstacles, names)
             ],
             dtype=int,
         ),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -406,9 +406,8 @@ def evaluate(record: EpisodeRecord, near_miss_m: float = NEAR_MISS_M) -> Episode
         safety_violated=bool(np.any(clearance < s.uav.safety_radius)),
         heading_effort_rad2_s3=float(np.sum(applied**2) * dt),
         obstacles=tuple(
-            # cast: a Scenario names every obstacle (Scenario.__post_init__)
-            ObstacleMetrics(cast(str, o.name), float(d), float(c), side, perception(record, i))
-            for i, (o, d, c, side) in enumerate(zip(s.obstacles, path.min_distance, clearance, sides))
+            ObstacleMetrics(name, float(d), float(c), side, perception(record, i))
+            for i, (name, d, c, side) in enumerate(zip(s.obstacle_names, path.min_distance, clearance, sides))
         ),
         min_ttc_s=path.min_ttc,
         min_tau_s=_finite_min(np.concatenate([np.zeros(0), *tau])),

@@ -244,7 +244,7 @@ class EpisodeRecord:
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
-        return tuple(cast(str, o.name) for o in self.scenario.obstacles)  # a Scenario names every obstacle
+        return self.scenario.obstacle_names
 
     @property
     def sparse(self) -> bool:

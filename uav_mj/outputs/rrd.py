@@ -341,8 +341,7 @@ def _episode_series(
     # obstacles; more share one plot.
     apart = law is not None and len(s.obstacles) <= _PER_OBSTACLE_PLOTS
     for j, i in enumerate(shown):
-        o = s.obstacles[i]
-        name = cast(str, o.name)  # a Scenario names every obstacle
+        name = s.obstacle_names[i]
         c = own if apart else _shade(own, j) if law else _colour(j)
         who = (law if apart else f"{law} · {name}") if law else name
         seen = record.visible[:, i]
@@ -357,10 +356,10 @@ def _episode_series(
             if quantity == "bearing":  # the measurement on the truth's branch
                 tru = np.degrees(_unwrap(truth[:, i]))
                 est = est + 360.0 * np.round((tru - est) / 360.0)
-            entity = f"sensor/{o.name}/{quantity}"
+            entity = f"sensor/{name}/{quantity}"
             rows = _estimate_rows(record, i, full)
             if law:  # the true width; the expansion rate as the law estimated it; no bearings
-                plot = f"{plot}/{o.name}" if apart else plot
+                plot = f"{plot}/{name}" if apart else plot
                 if quantity == "expansion_rate":
                     frames(f"{entity}/estimate", plot, who, c, est, rows)
                 elif quantity == "width":
@@ -380,7 +379,7 @@ def _episode_series(
                     rows,
                 )
         if not law:
-            smooth(f"state/clearance/{o.name}", "clearance", who, c, record.true_distance[:, i] - o.radius)
+            smooth(f"state/clearance/{name}", "clearance", who, c, record.true_distance[:, i] - s.obstacles[i].radius)
     if (law or few) and s.obstacles:  # one line per law, or for the obstacles not shown: the nearest surface
         nearest = (geometry or path_geometry(record, nearest=True)).nearest
         assert nearest is not None  # a geometry with nearest=True
@@ -908,7 +907,7 @@ def _send_moving_obstacles(
             [display_xy(centres[:, i]) for i in moving],
             colors=[_muted(_colour(i)) for i in moving],
             radii=_THIN,
-            labels=[cast(str, obstacles[i].name) for i in moving],  # a Scenario names every obstacle
+            labels=[record.scenario.obstacle_names[i] for i in moving],
             show_labels=False,
         ),
         static=True,
